@@ -1,0 +1,153 @@
+"""Follower pressure on the membrane and the enclosed volume it works against (Warp, float64).
+
+The enclosed volume is written as a surface integral, V = ∫ Σ_k w_k x_k n_k dA with
+Σ_k w_k = 1, which is exact for flat triangles: V_T = Σ_k w_k c_k N_k with c the centroid
+and N the area vector of the triangle.  The weights w close open models for free:
+any closing face on which Σ_k w_k x_k n_k vanishes contributes nothing, so
+
+* closed surface, or symmetry planes through the origin: w = (1/3, 1/3, 1/3);
+* clamped flat base in the plane z = 0: w = (0, 0, 1);
+* tube along z closed by end planes z = const: w = (1/2, 1/2, 0).
+
+The pressure load is conservative, E = −p V, so nodal forces are p ∂V/∂x exactly.
+Units: Pa, m³, N.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .mesh import Mesh
+
+f64 = wp.float64
+
+CLOSURES = {"closed": (1 / 3, 1 / 3, 1 / 3), "base_z": (0.0, 0.0, 1.0), "tube_z": (0.5, 0.5, 0.0)}
+
+
+@wp.func
+def triangle_volume(x0: wp.vec3d, x1: wp.vec3d, x2: wp.vec3d, w: wp.vec3d):
+    """Weighted signed volume of one triangle and its gradient for each node."""
+    third = f64(1.0) / f64(3.0)
+    n = f64(0.5) * wp.cross(x1 - x0, x2 - x0)
+    wc = wp.cw_mul(w, (x0 + x1 + x2) * third)
+    wn = wp.cw_mul(w, n) * third
+    v = wp.dot(wc, n)
+    half = f64(0.5)
+    return v, wn + half * wp.cross(x1 - x2, wc), wn + half * wp.cross(x2 - x0, wc), wn + half * wp.cross(x0 - x1, wc)
+
+
+@wp.kernel
+def volume_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.vec3i), w: wp.vec3d,
+                  vol: wp.array(dtype=wp.float64)):
+    t = wp.tid()
+    i = tri[t]
+    v, g0, g1, g2 = triangle_volume(x[i[0]], x[i[1]], x[i[2]], w)
+    wp.atomic_add(vol, 0, v)
+
+
+@wp.kernel
+def pressure_forces_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.vec3i), w: wp.vec3d,
+                           control: wp.array(dtype=wp.float64), vol: wp.array(dtype=wp.float64),
+                           energy: wp.array(dtype=wp.float64), f: wp.array(dtype=wp.vec3d)):
+    """Adds p ∂V/∂x with p = control[0] − control[1]·(V − control[2]).
+
+    control = (p, 0, 0) is pressure control; (p_λ, κ, V*) is the augmented-Lagrangian
+    volume constraint E = −p_λ (V − V*) + κ/2 (V − V*)² used by the FIRE volume control.
+    """
+    t = wp.tid()
+    i = tri[t]
+    dv = vol[0] - control[2]
+    p = control[0] - control[1] * dv
+    v, g0, g1, g2 = triangle_volume(x[i[0]], x[i[1]], x[i[2]], w)
+    if t == 0:
+        wp.atomic_add(energy, 0, -control[0] * dv + f64(0.5) * control[1] * dv * dv)
+    wp.atomic_add(f, i[0], p * g0)
+    wp.atomic_add(f, i[1], p * g1)
+    wp.atomic_add(f, i[2], p * g2)
+
+
+@wp.kernel
+def volume_hessian_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.vec3i), w: wp.vec3d,
+                          hess: wp.array3d(dtype=wp.float64)):
+    """9×9 Hessian of V_T; central differences are exact since ∂V_T/∂x is quadratic."""
+    t = wp.tid()
+    i = tri[t]
+    h = f64(1.0)
+    for col in range(9):
+        node = col // 3
+        d = wp.vec3d()
+        d[col % 3] = h
+        p0 = x[i[0]]
+        p1 = x[i[1]]
+        p2 = x[i[2]]
+        q0 = p0
+        q1 = p1
+        q2 = p2
+        if node == 0:
+            p0 = p0 + d
+            q0 = q0 - d
+        elif node == 1:
+            p1 = p1 + d
+            q1 = q1 - d
+        else:
+            p2 = p2 + d
+            q2 = q2 - d
+        va, a0, a1, a2 = triangle_volume(p0, p1, p2, w)
+        vb, b0, b1, b2 = triangle_volume(q0, q1, q2, w)
+        for r in range(3):
+            hess[t, r, col] = f64(0.5) * (a0[r] - b0[r])
+            hess[t, 3 + r, col] = f64(0.5) * (a1[r] - b1[r])
+            hess[t, 6 + r, col] = f64(0.5) * (a2[r] - b2[r])
+
+
+class PressureTerm:
+    """Uniform follower pressure on every triangle of ``mesh``; ``closure`` picks w."""
+
+    name = "pressure"
+
+    def __init__(self, mesh: Mesh, closure: str = "closed", device=None):
+        if closure not in CLOSURES:
+            raise ValueError(f"unknown volume closure {closure!r}; choose one of {sorted(CLOSURES)}")
+        self.device = device
+        self.closure = closure
+        self.w = wp.vec3d(*CLOSURES[closure])
+        self.tri = wp.array(mesh.triangles, dtype=wp.vec3i, device=device)
+        self.control = wp.zeros(3, dtype=f64, device=device)
+        self._vol = wp.zeros(1, dtype=f64, device=device)
+
+    def set_pressure(self, p: float) -> None:
+        self.control.assign(np.array([p, 0.0, 0.0]))
+
+    def set_volume_penalty(self, p_lagrange: float, stiffness: float, target: float) -> None:
+        self.control.assign(np.array([p_lagrange, stiffness, target]))
+
+    def volume(self, x: wp.array) -> float:
+        self._vol.zero_()
+        wp.launch(volume_kernel, dim=len(self.tri), inputs=[x, self.tri, self.w, self._vol], device=self.device)
+        return float(self._vol.numpy()[0])
+
+    def effective_pressure(self, volume: float) -> float:
+        p, k, v = self.control.numpy()
+        return float(p - k * (volume - v))
+
+    def add_forces(self, x: wp.array, f: wp.array, energy: wp.array) -> None:
+        self._vol.zero_()
+        wp.launch(volume_kernel, dim=len(self.tri), inputs=[x, self.tri, self.w, self._vol], device=self.device)
+        wp.launch(pressure_forces_kernel, dim=len(self.tri),
+                  inputs=[x, self.tri, self.w, self.control, self._vol, energy, f], device=self.device)
+
+    def volume_gradient(self, x: wp.array) -> np.ndarray:
+        """∂V/∂x as an (n, 3) numpy array."""
+        g = wp.zeros(len(x), dtype=wp.vec3d, device=self.device)
+        e = wp.zeros(1, dtype=f64, device=self.device)
+        ctrl = wp.array(np.array([1.0, 0.0, 0.0]), dtype=f64, device=self.device)
+        vol = wp.zeros(1, dtype=f64, device=self.device)
+        wp.launch(pressure_forces_kernel, dim=len(self.tri), inputs=[x, self.tri, self.w, ctrl, vol, e, g],
+                  device=self.device)
+        return g.numpy()
+
+    def volume_hessian_blocks(self, x: wp.array) -> tuple[np.ndarray, np.ndarray]:
+        hb = wp.zeros((len(self.tri), 9, 9), dtype=f64, device=self.device)
+        wp.launch(volume_hessian_kernel, dim=len(self.tri), inputs=[x, self.tri, self.w, hb], device=self.device)
+        return hb.numpy(), self.tri.numpy()

@@ -1,0 +1,135 @@
+"""Incompressible hyperelastic membrane materials (plane stress), SI units (Pa).
+
+Each material is a strain-energy density W(λ1, λ2, λ3) per unit reference volume with
+λ3 = 1/(λ1 λ2).  Every material here is an Ogden sum
+
+    W = Σ_r μ_r/α_r (λ1^α_r + λ2^α_r + λ3^α_r − 3),
+
+exactly: neo-Hookean is (μ = 2 C10, α = 2), Mooney–Rivlin adds (μ = −2 C01, α = −2).
+:meth:`Material.ogden_terms` gives that form; the reference solutions use it, and the
+Warp kernels use the cheaper invariant form for neo-Hookean and Mooney–Rivlin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MAX_OGDEN_TERMS = 8
+
+# Kernel identifiers (see warpballoon.membrane)
+NEO_HOOKEAN, MOONEY_RIVLIN, OGDEN = 0, 1, 2
+
+
+class Material:
+    kind: int
+
+    def ogden_terms(self) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    @property
+    def shear_modulus(self) -> float:
+        """Small-strain shear modulus μ0 = ½ Σ μ_r α_r, Pa."""
+        mu, alpha = self.ogden_terms()
+        return 0.5 * float(np.sum(mu * alpha))
+
+    def energy_density(self, l1, l2):
+        """W(λ1, λ2, 1/(λ1 λ2)), J/m^3 of reference volume."""
+        mu, alpha = self.ogden_terms()
+        l1, l2 = np.asarray(l1, float)[..., None], np.asarray(l2, float)[..., None]
+        return np.sum(mu / alpha * (l1 ** alpha + l2 ** alpha + (l1 * l2) ** -alpha - 3), -1)
+
+    def cauchy_stress(self, l1, l2):
+        """In-plane principal Cauchy stresses (σ1, σ2) with σ3 = 0 (plane stress), Pa.
+
+        σ_i = λ_i ∂W/∂λ_i − λ3 ∂W/∂λ3 = Σ_r μ_r (λ_i^α_r − λ3^α_r).
+        """
+        mu, alpha = self.ogden_terms()
+        l1, l2 = np.asarray(l1, float)[..., None], np.asarray(l2, float)[..., None]
+        l3 = 1.0 / (l1 * l2)
+        return (np.sum(mu * (l1 ** alpha - l3 ** alpha), -1),
+                np.sum(mu * (l2 ** alpha - l3 ** alpha), -1))
+
+
+def _positive(name: str, value: float) -> float:
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be positive and finite, got {value}")
+    return value
+
+
+@dataclass(frozen=True)
+class NeoHookean(Material):
+    """W = C10 (I1 − 3); shear modulus 2 C10."""
+
+    c10: float
+    kind = NEO_HOOKEAN
+
+    def __post_init__(self):
+        _positive("neo-Hookean C10", self.c10)
+
+    def ogden_terms(self):
+        return np.array([2.0 * self.c10]), np.array([2.0])
+
+
+@dataclass(frozen=True)
+class MooneyRivlin(Material):
+    """W = C10 (I1 − 3) + C01 (I2 − 3); shear modulus 2 (C10 + C01).
+
+    C01 may be zero or negative as long as the shear modulus stays positive.
+    """
+
+    c10: float
+    c01: float
+    kind = MOONEY_RIVLIN
+
+    def __post_init__(self):
+        if not (np.isfinite(self.c10) and np.isfinite(self.c01)):
+            raise ValueError("Mooney-Rivlin constants must be finite")
+        if self.c10 + self.c01 <= 0:
+            raise ValueError(f"Mooney-Rivlin shear modulus 2(C10 + C01) must be positive, got "
+                             f"C10 = {self.c10}, C01 = {self.c01}")
+
+    def ogden_terms(self):
+        return np.array([2.0 * self.c10, -2.0 * self.c01]), np.array([2.0, -2.0])
+
+
+@dataclass(frozen=True)
+class Ogden(Material):
+    """W = Σ μ_r/α_r (λ1^α_r + λ2^α_r + λ3^α_r − 3), 1 to 8 terms, μ_r in Pa."""
+
+    mu: tuple
+    alpha: tuple
+    kind = OGDEN
+
+    def __post_init__(self):
+        mu, alpha = np.atleast_1d(np.asarray(self.mu, float)), np.atleast_1d(np.asarray(self.alpha, float))
+        if mu.shape != alpha.shape or not 1 <= len(mu) <= MAX_OGDEN_TERMS:
+            raise ValueError(f"Ogden needs 1 to {MAX_OGDEN_TERMS} pairs (mu_r, alpha_r) of equal "
+                             f"length, got {len(mu)} mu and {len(alpha)} alpha")
+        if not (np.all(np.isfinite(mu)) and np.all(np.isfinite(alpha))) or np.any(alpha == 0):
+            raise ValueError("Ogden constants must be finite and every alpha_r non-zero")
+        object.__setattr__(self, "mu", tuple(mu))
+        object.__setattr__(self, "alpha", tuple(alpha))
+        if self.shear_modulus <= 0:
+            raise ValueError("Ogden set has a non-positive initial shear modulus "
+                             f"½ Σ mu_r alpha_r = {self.shear_modulus:g} Pa")
+
+    def ogden_terms(self):
+        return np.array(self.mu), np.array(self.alpha)
+
+
+#: 4-term Ogden fit of PDMS Sylgard 184 (10:1), seed 001 Table 1 (Bernardi et al. 2017).
+PDMS_SYLGARD184 = Ogden(mu=(0.291e6, 3.40e3, 2.01e-5, -1.15e4), alpha=(2.17, 9.06, 34.3, -5.4))
+
+
+def make_material(name: str, **p) -> Material:
+    """Build a material from a scene's parameters: name in {neo_hookean, mooney_rivlin, ogden}."""
+    if name == "neo_hookean":
+        return NeoHookean(p["c10"])
+    if name == "mooney_rivlin":
+        return MooneyRivlin(p["c10"], p["c01"])
+    if name == "ogden":
+        return Ogden(p["mu"], p["alpha"])
+    raise ValueError(f"unknown material {name!r}; choose neo_hookean, mooney_rivlin or ogden")

@@ -1,0 +1,271 @@
+"""Membrane strain energy of constant-strain triangles and its exact gradient (Warp, float64).
+
+Per triangle with reference area A0 and thickness H the energy is A0·H·W(C), where
+C = Fᵀ F is the 2×2 right Cauchy–Green tensor of the in-plane deformation gradient
+F = [x1 − x0, x2 − x0] D⁻¹ (3×2) and D is the reference edge matrix in a local 2D frame.
+With S = ∂W/∂C (half the second Piola–Kirchhoff stress)
+
+    ∂E/∂[x1 − x0, x2 − x0] = 2 A0 H F S D⁻ᵀ,
+
+so forces are the exact negative gradient of the energy.  Units: m, Pa, N, J.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import warp as wp
+
+from .materials import MAX_OGDEN_TERMS, MOONEY_RIVLIN, NEO_HOOKEAN, Material
+from .mesh import Mesh, check_mesh
+
+f64 = wp.float64
+
+
+@wp.struct
+class MaterialParams:
+    kind: int
+    c10: wp.float64
+    c01: wp.float64
+    n_terms: int
+    mu: wp.array(dtype=wp.float64)
+    alpha: wp.array(dtype=wp.float64)
+
+
+def material_params(material: Material, device=None) -> MaterialParams:
+    p = MaterialParams()
+    p.kind = int(material.kind)
+    mu, alpha = material.ogden_terms()
+    p.c10 = f64(getattr(material, "c10", 0.0))
+    p.c01 = f64(getattr(material, "c01", 0.0))
+    p.n_terms = len(mu)
+    pad = np.zeros(MAX_OGDEN_TERMS)
+    p.mu = wp.array(np.concatenate([mu, pad])[:MAX_OGDEN_TERMS], dtype=f64, device=device)
+    p.alpha = wp.array(np.concatenate([alpha, pad + 1.0])[:MAX_OGDEN_TERMS], dtype=f64, device=device)
+    return p
+
+
+@wp.func
+def energy_and_stress(c: wp.mat22d, m: MaterialParams):
+    """W(C) and S = ∂W/∂C for the symmetric 2×2 C of an incompressible membrane.
+
+    λ3² = 1/det C.  Neo-Hookean/Mooney–Rivlin use I1 = tr C + 1/det C and
+    I2 = tr C/det C + det C.  Ogden uses the eigenvalues c1, c2 of C through the
+    spectral derivative S = a C + b I, with its limit for c1 → c2 (equibiaxial).
+    """
+    one = f64(1.0)
+    det = c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0]
+    tr = c[0, 0] + c[1, 1]
+    eye = wp.identity(n=2, dtype=f64)
+    cinv = wp.mat22d(c[1, 1], -c[0, 1], -c[1, 0], c[0, 0]) / det
+    w = f64(0.0)
+    s = wp.mat22d()
+    if m.kind == 0 or m.kind == 1:
+        w = m.c10 * (tr + one / det - f64(3.0))
+        s = m.c10 * (eye - cinv / det)
+        if m.kind == 1:
+            w += m.c01 * (tr / det + det - f64(3.0))
+            s += m.c01 * (eye / det - cinv * (tr / det) + cinv * det)
+    else:
+        half = f64(0.5)
+        mean = half * tr
+        dq = wp.sqrt(wp.max(half * half * (c[0, 0] - c[1, 1]) * (c[0, 0] - c[1, 1]) + c[0, 1] * c[1, 0], f64(0.0)))
+        c1 = mean + dq
+        c2 = det / c1
+        for r in range(m.n_terms):
+            mu = m.mu[r]
+            al = m.alpha[r]
+            e = half * al
+            p1 = wp.pow(c1, e)
+            p2 = wp.pow(c2, e)
+            p3 = wp.pow(det, -e)
+            w += mu / al * (p1 + p2 + p3 - f64(3.0))
+            # φ(c) = μ/α c^(α/2): φ' = μ/2 c^(α/2 - 1)
+            d1 = half * mu * p1 / c1
+            d2 = half * mu * p2 / c2
+            a = f64(0.0)
+            if dq > f64(1e-6) * mean:
+                a = (d1 - d2) / (c1 - c2)
+            else:
+                a = half * mu * (e - one) * wp.pow(mean, e - f64(2.0))
+            b = half * (d1 + d2) - mean * a
+            s += a * c + b * eye - half * mu * p3 * cinv
+    return w, s
+
+
+@wp.func
+def triangle_gradient(x0: wp.vec3d, x1: wp.vec3d, x2: wp.vec3d, dinv: wp.mat22d, ah: wp.float64,
+                      m: MaterialParams):
+    """Energy of one triangle and ∂E/∂x for its three nodes."""
+    e1 = x1 - x0
+    e2 = x2 - x0
+    f1 = e1 * dinv[0, 0] + e2 * dinv[1, 0]
+    f2 = e1 * dinv[0, 1] + e2 * dinv[1, 1]
+    c01 = wp.dot(f1, f2)
+    c = wp.mat22d(wp.dot(f1, f1), c01, c01, wp.dot(f2, f2))
+    w, s = energy_and_stress(c, m)
+    g1 = f1 * s[0, 0] + f2 * s[1, 0]
+    g2 = f1 * s[0, 1] + f2 * s[1, 1]
+    k = f64(2.0) * ah
+    h1 = (g1 * dinv[0, 0] + g2 * dinv[0, 1]) * k
+    h2 = (g1 * dinv[1, 0] + g2 * dinv[1, 1]) * k
+    return ah * w, -(h1 + h2), h1, h2
+
+
+@wp.kernel
+def membrane_forces_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.vec3i),
+                           dinv: wp.array(dtype=wp.mat22d), ah: wp.array(dtype=wp.float64),
+                           m: MaterialParams, energy: wp.array(dtype=wp.float64),
+                           f: wp.array(dtype=wp.vec3d)):
+    t = wp.tid()
+    i = tri[t]
+    e, g0, g1, g2 = triangle_gradient(x[i[0]], x[i[1]], x[i[2]], dinv[t], ah[t], m)
+    wp.atomic_add(energy, 0, e)
+    wp.atomic_sub(f, i[0], g0)
+    wp.atomic_sub(f, i[1], g1)
+    wp.atomic_sub(f, i[2], g2)
+
+
+@wp.kernel
+def membrane_hessian_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.vec3i),
+                            dinv: wp.array(dtype=wp.mat22d), ah: wp.array(dtype=wp.float64),
+                            m: MaterialParams, rel_step: wp.float64,
+                            hess: wp.array3d(dtype=wp.float64)):
+    """9×9 element Hessian by central differences of the exact element gradient.
+
+    Truncation error is O(h²) relative (≈1e-10 for the default step), far below what a
+    Newton iteration needs; the residual itself is always the exact gradient.
+    """
+    t = wp.tid()
+    i = tri[t]
+    xs0 = x[i[0]]
+    xs1 = x[i[1]]
+    xs2 = x[i[2]]
+    size = wp.max(wp.length(xs1 - xs0), wp.length(xs2 - xs0))
+    h = rel_step * size
+    for col in range(9):
+        node = col // 3
+        d = wp.vec3d()
+        d[col % 3] = h
+        p0 = xs0
+        p1 = xs1
+        p2 = xs2
+        q0 = xs0
+        q1 = xs1
+        q2 = xs2
+        if node == 0:
+            p0 = xs0 + d
+            q0 = xs0 - d
+        elif node == 1:
+            p1 = xs1 + d
+            q1 = xs1 - d
+        else:
+            p2 = xs2 + d
+            q2 = xs2 - d
+        ea, a0, a1, a2 = triangle_gradient(p0, p1, p2, dinv[t], ah[t], m)
+        eb, b0, b1, b2 = triangle_gradient(q0, q1, q2, dinv[t], ah[t], m)
+        inv = f64(0.5) / h
+        for r in range(3):
+            hess[t, r, col] = (a0[r] - b0[r]) * inv
+            hess[t, 3 + r, col] = (a1[r] - b1[r]) * inv
+            hess[t, 6 + r, col] = (a2[r] - b2[r]) * inv
+
+
+@wp.kernel
+def accumulate_kernel(f: wp.array(dtype=wp.vec3d), f_part: wp.array(dtype=wp.vec3d),
+                      energy: wp.array(dtype=wp.float64), energy_part: wp.array(dtype=wp.float64)):
+    i = wp.tid()
+    f[i] = f[i] + f_part[i]
+    if i == 0:
+        energy[0] = energy[0] + energy_part[0]
+
+
+def reference_frames(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse reference edge matrices D⁻¹ (m, 2, 2) and reference areas A0 (m,), m²."""
+    x, t = mesh.vertices, mesh.triangles
+    e1 = x[t[:, 1]] - x[t[:, 0]]
+    e2 = x[t[:, 2]] - x[t[:, 0]]
+    n = np.cross(e1, e2)
+    a1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
+    a2 = np.cross(n / np.linalg.norm(n, axis=1, keepdims=True), a1)
+    d = np.empty((len(t), 2, 2))
+    d[:, 0, 0] = np.sum(e1 * a1, 1)
+    d[:, 1, 0] = 0.0
+    d[:, 0, 1] = np.sum(e2 * a1, 1)
+    d[:, 1, 1] = np.sum(e2 * a2, 1)
+    return np.linalg.inv(d), 0.5 * np.abs(d[:, 0, 0] * d[:, 1, 1])
+
+
+def principal_stretches(mesh: Mesh, x: np.ndarray, dinv: np.ndarray) -> np.ndarray:
+    """In-plane principal stretches (λ1 ≥ λ2) per triangle, (m, 2)."""
+    t = mesh.triangles
+    ds = np.stack([x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]]], axis=2)
+    f = ds @ dinv
+    c = np.transpose(f, (0, 2, 1)) @ f
+    ev = np.linalg.eigvalsh(c)
+    return np.sqrt(np.maximum(ev[:, ::-1], 0.0))
+
+
+class MembraneTerm:
+    """Hyperelastic membrane energy of a whole mesh.
+
+    ``threads`` splits the triangles into that many chunks, each launched from its own
+    Python thread into its own force buffer (Warp runs each CPU launch on one thread, and
+    launches on separate data run in parallel).
+    """
+
+    name = "membrane"
+
+    def __init__(self, mesh: Mesh, material: Material, thickness, device=None, threads: int = 1):
+        check_mesh(mesh)
+        h = np.broadcast_to(np.asarray(thickness, dtype=float), (mesh.n_triangles,))
+        if not np.all(np.isfinite(h)) or np.any(h <= 0):
+            raise ValueError(f"membrane thickness must be positive, got min {h.min()} m")
+        self.mesh, self.material, self.device = mesh, material, device
+        self.thickness = np.array(h)
+        self.dinv_np, self.area0 = reference_frames(mesh)
+        self.params = material_params(material, device)
+        self.threads = max(1, int(threads))
+        chunks = np.array_split(np.arange(mesh.n_triangles), self.threads)
+        self._chunks = []
+        for c in chunks:
+            self._chunks.append(dict(
+                tri=wp.array(mesh.triangles[c], dtype=wp.vec3i, device=device),
+                dinv=wp.array(self.dinv_np[c], dtype=wp.mat22d, device=device),
+                ah=wp.array(self.area0[c] * self.thickness[c], dtype=f64, device=device),
+                f=wp.zeros(mesh.n_nodes, dtype=wp.vec3d, device=device) if len(chunks) > 1 else None,
+                e=wp.zeros(1, dtype=f64, device=device) if len(chunks) > 1 else None,
+            ))
+        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+
+    def _launch(self, c, x, energy, f):
+        wp.launch(membrane_forces_kernel, dim=len(c["tri"]),
+                  inputs=[x, c["tri"], c["dinv"], c["ah"], self.params, energy, f], device=self.device)
+
+    def add_forces(self, x: wp.array, f: wp.array, energy: wp.array) -> None:
+        """Accumulate −∂E/∂x into ``f`` and E into ``energy[0]``."""
+        if self._pool is None:
+            self._launch(self._chunks[0], x, energy, f)
+            return
+
+        def work(c):
+            c["f"].zero_()
+            c["e"].zero_()
+            self._launch(c, x, c["e"], c["f"])
+
+        list(self._pool.map(work, self._chunks))
+        for c in self._chunks:
+            wp.launch(accumulate_kernel, dim=len(f), inputs=[f, c["f"], energy, c["e"]], device=self.device)
+
+    def hessian_blocks(self, x: wp.array, rel_step: float = 1e-5) -> tuple[np.ndarray, np.ndarray]:
+        """Per-triangle 9×9 Hessian blocks and their node triples (for sparse assembly)."""
+        out, tris = [], []
+        for c in self._chunks:
+            hb = wp.zeros((len(c["tri"]), 9, 9), dtype=f64, device=self.device)
+            wp.launch(membrane_hessian_kernel, dim=len(c["tri"]),
+                      inputs=[x, c["tri"], c["dinv"], c["ah"], self.params, f64(rel_step), hb],
+                      device=self.device)
+            out.append(hb.numpy())
+            tris.append(c["tri"].numpy())
+        return np.concatenate(out), np.concatenate(tris)

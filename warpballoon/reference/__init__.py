@@ -1,0 +1,9 @@
+"""Analytic and ODE reference solutions, independent of the simulator (numpy/scipy only)."""
+
+from .clamped_disk import ClampedDisk, DiskSolution
+from .closed_form import (cylinder_hoop_stretch, cylinder_pressure, sphere_limit_point, sphere_pressure,
+                          sphere_volume)
+from .ogden import MembraneEnergy
+
+__all__ = ["ClampedDisk", "DiskSolution", "MembraneEnergy", "cylinder_hoop_stretch", "cylinder_pressure",
+           "sphere_limit_point", "sphere_pressure", "sphere_volume"]

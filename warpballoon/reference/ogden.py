@@ -1,0 +1,51 @@
+"""Membrane strain energy W̃(λ1, λ2) = W(λ1, λ2, 1/(λ1 λ2)) of an Ogden sum and its derivatives.
+
+Independent of the simulator: plain numpy on the Ogden constants (μ_r in Pa, α_r), which
+represent neo-Hookean (μ = 2 C10, α = 2) and Mooney–Rivlin (add μ = −2 C01, α = −2) exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class MembraneEnergy:
+    def __init__(self, mu, alpha):
+        self.mu = np.atleast_1d(np.asarray(mu, float))
+        self.alpha = np.atleast_1d(np.asarray(alpha, float))
+
+    @classmethod
+    def of(cls, material) -> "MembraneEnergy":
+        """From anything with ``ogden_terms()`` (the package's materials) or a (μ, α) pair."""
+        if hasattr(material, "ogden_terms"):
+            return cls(*material.ogden_terms())
+        return cls(*material)
+
+    @property
+    def shear_modulus(self) -> float:
+        return 0.5 * float(np.sum(self.mu * self.alpha))
+
+    def _terms(self, l1, l2):
+        l1 = np.asarray(l1, float)[..., None]
+        l2 = np.asarray(l2, float)[..., None]
+        return l1, l2, self.mu, self.alpha
+
+    def w(self, l1, l2):
+        l1, l2, mu, a = self._terms(l1, l2)
+        return np.sum(mu / a * (l1 ** a + l2 ** a + (l1 * l2) ** -a - 3.0), -1)
+
+    def w1(self, l1, l2):
+        """∂W̃/∂λ1."""
+        l1, l2, mu, a = self._terms(l1, l2)
+        return np.sum(mu * (l1 ** (a - 1) - l1 ** (-a - 1) * l2 ** -a), -1)
+
+    def w2(self, l1, l2):
+        return self.w1(l2, l1)
+
+    def w11(self, l1, l2):
+        l1, l2, mu, a = self._terms(l1, l2)
+        return np.sum(mu * ((a - 1) * l1 ** (a - 2) + (a + 1) * l1 ** (-a - 2) * l2 ** -a), -1)
+
+    def w12(self, l1, l2):
+        l1, l2, mu, a = self._terms(l1, l2)
+        return np.sum(mu * a * l1 ** (-a - 1) * l2 ** (-a - 1), -1)

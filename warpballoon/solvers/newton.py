@@ -1,0 +1,110 @@
+"""Newton–Raphson equilibrium under pressure or volume control (sparse direct solves).
+
+Unknowns are the admissible node motions q (x = x₀ + T q, T from the boundary
+conditions) and, under volume control, the pressure p:
+
+    pressure control:  Kₜ dq = f,             Kₜ = Tᵀ(K − p ∂²V) T
+    volume control:    [Kₜ  −b; −bᵀ  0] [dq; dp] = [f; V − V*],  b = Tᵀ ∂V/∂x
+
+where f are the out-of-balance forces.  Residual and tangent come from the same energy
+(the tangent by central differences of the exact element gradients).  Steps are damped
+by backtracking on the scaled residual and, when a step does not reduce it, by a
+Levenberg–Marquardt shift of the tangent.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..model import Model, State
+
+
+def force_scale(model: Model, x: np.ndarray, pressure: float) -> float:
+    """Pressure-force scale |p|·(mean current nodal area), N: residuals are measured in it."""
+    return max(abs(pressure), 1e-300) * float(model.mesh.nodal_areas(x).mean())
+
+
+def residual_norms(model: Model, x: np.ndarray, pressure: float) -> tuple[np.ndarray, float]:
+    """Projected out-of-balance forces (n, 3) and their largest nodal magnitude, N."""
+    model.pressure.set_pressure(pressure) if model.pressure is not None else None
+    _, f = model.energy_forces(x)
+    return f, float(np.sqrt(np.max(np.sum(f * f, axis=1))))
+
+
+def newton_solve(model: Model, state: State, *, pressure: float | None = None,
+                 volume: float | None = None, tol: float = 1e-8, max_iter: int = 60) -> tuple[State, bool]:
+    """Solve one load step from ``state``; give exactly one of ``pressure`` (Pa) or ``volume`` (m³).
+
+    Converged when the largest nodal residual force is below ``tol`` × the pressure-force
+    scale and, under volume control, |V − V*| < ``tol`` · V*.  Returns (new state, converged).
+    """
+    if (pressure is None) == (volume is None):
+        raise ValueError("give exactly one of pressure or volume")
+    volume_control = volume is not None
+    if model.pressure is None:
+        raise ValueError("newton_solve needs a model with a pressure term")
+    st = state.copy()
+    x, p = st.x, (st.pressure if volume_control else float(pressure))
+    t = model.bc.reduced_basis()
+    tt = t.T.tocsr()
+    shift = 0.0
+
+    def measure(x, p):
+        f, fmax = residual_norms(model, x, p)
+        scale = force_scale(model, x, p)
+        err = fmax / scale
+        c = 0.0
+        if volume_control:
+            c = model.volume(x) - volume
+            err = max(err, abs(c) / abs(volume))
+        return f, c, err
+
+    f, c, err = measure(x, p)
+    it = 0
+    for it in range(1, max_iter + 1):
+        if err < tol:
+            it -= 1
+            break
+        k, hv = model.hessians(x)
+        a = (tt @ (k - p * hv) @ t).tocsc()
+        fr = tt @ f.ravel()
+        if volume_control:
+            b = tt @ model.volume_gradient(x).ravel()
+        accepted = False
+        for _attempt in range(6):
+            a_s = a if shift == 0.0 else a + shift * sp.diags(np.abs(a.diagonal()) + 1e-30)
+            try:
+                if volume_control:
+                    bc = sp.csc_matrix(b[:, None])
+                    m = sp.bmat([[a_s, -bc], [-bc.T, None]], format="csc")
+                    sol = spla.spsolve(m, np.append(fr, c))
+                    dq, dp = sol[:-1], sol[-1]
+                else:
+                    dq, dp = spla.spsolve(a_s, fr), 0.0
+            except RuntimeError:
+                dq = None
+            if dq is not None and np.all(np.isfinite(dq)):
+                step = 1.0
+                for _ls in range(8):
+                    x_try = x + step * (t @ dq).reshape(-1, 3)
+                    p_try = p + step * dp
+                    f_try, c_try, err_try = measure(x_try, p_try)
+                    if err_try < err:
+                        accepted = True
+                        break
+                    step *= 0.5
+            if accepted:
+                shift = shift * 0.1 if shift > 1e-8 else 0.0
+                break
+            shift = 1e-4 if shift == 0.0 else shift * 10.0
+        if not accepted:
+            break
+        x, p, f, c, err = x_try, p_try, f_try, c_try, err_try
+    st.x = x
+    st.pressure = p
+    st.volume = model.volume(x)
+    st.iterations = it
+    st.residual = err
+    return st, err < tol
