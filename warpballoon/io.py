@@ -1,0 +1,130 @@
+"""Writers: per-step CSV (flushed row by row), VTU time series for ParaView, JSON summary.
+
+Nothing upstream imports this module.  A writer never deletes what is already in its
+folder: a run that fails half-way leaves every step it finished on disk.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import platform
+from pathlib import Path
+
+import numpy as np
+
+
+def _cell(v):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return ""
+    return f"{v:.10g}" if isinstance(v, float) else v
+
+
+class ObservablesCSV:
+    """``observables.csv``: one row per load step, columns fixed by the first row."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self._fh = None
+        self._writer = None
+        self.columns: list[str] = []
+
+    def write(self, row: dict) -> None:
+        if self._fh is None:
+            self.columns = list(row)
+            self._fh = open(self.path, "w", newline="")
+            self._writer = csv.writer(self._fh)
+            self._writer.writerow(self.columns)
+        self._writer.writerow([_cell(row.get(c)) for c in self.columns])
+        self._fh.flush()
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+
+class VTUSeries:
+    """``DIR/vtu/step_NNNN.vtu`` files plus ``DIR/series.pvd`` listing them (ParaView time series)."""
+
+    def __init__(self, folder: Path, triangles: np.ndarray):
+        self.folder = Path(folder)
+        self.triangles = triangles
+        self.entries: list[tuple[float, str]] = []
+
+    def write(self, time: float, points: np.ndarray, point_data: dict, cell_data: dict) -> None:
+        import meshio
+
+        (self.folder / "vtu").mkdir(parents=True, exist_ok=True)
+        name = f"vtu/step_{len(self.entries):04d}.vtu"
+        mesh = meshio.Mesh(points, [("triangle", self.triangles)], point_data=point_data,
+                           cell_data={k: [np.asarray(v)] for k, v in cell_data.items()})
+        mesh.write(self.folder / name)
+        self.entries.append((time, name))
+        rows = "\n".join(f'    <DataSet timestep="{t:.10g}" part="0" file="{f}"/>' for t, f in self.entries)
+        (self.folder / "series.pvd").write_text(
+            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+            f"{rows}\n  </Collection>\n</VTKFile>\n")
+
+
+def versions() -> dict:
+    import numpy
+    import scipy
+    import warp
+
+    from . import __version__
+
+    return {"warpballoon": __version__, "warp": warp.__version__, "numpy": numpy.__version__,
+            "scipy": scipy.__version__, "python": platform.python_version()}
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.floating, float)):
+        return float(v) if math.isfinite(float(v)) else None
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    return v
+
+
+def write_json(path: Path, data: dict) -> None:
+    tmp = Path(path).with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(_jsonable(data), indent=2))
+    tmp.replace(path)
+
+
+def write_table(path: Path, columns: dict) -> None:
+    """A CSV from equal-length columns {name: values}."""
+    names = list(columns)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for row in zip(*(columns[n] for n in names)):
+            w.writerow([_cell(float(v)) for v in row])
+
+
+class RunRecorder:
+    """Per step: a row in ``observables.csv`` and a VTU frame with stretch, thickness, stress."""
+
+    def __init__(self, csv_writer: ObservablesCSV, model, vtu_folder: Path | None = None):
+        self.csv, self.model = csv_writer, model
+        self.vtu = VTUSeries(vtu_folder, model.mesh.triangles) if vtu_folder is not None else None
+
+    def step(self, row: dict, state) -> None:
+        from . import observables as obs
+
+        self.csv.write(row)
+        if self.vtu is not None:
+            lam = obs.stretches(self.model, state)
+            sig = obs.cauchy_stresses(self.model, state)
+            self.vtu.write(float(row.get("step", len(self.vtu.entries))), state.x,
+                           {"displacement_m": state.x - self.model.mesh.vertices},
+                           {"stretch_1": lam[:, 0], "stretch_2": lam[:, 1],
+                            "thickness_m": obs.thickness(self.model, state),
+                            "cauchy_stress_1_Pa": sig[:, 0], "cauchy_stress_2_Pa": sig[:, 1]})

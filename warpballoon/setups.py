@@ -1,0 +1,83 @@
+"""Ready-made models of the standard geometries, using their symmetry.  SI units.
+
+Each returns a :class:`~warpballoon.model.Model` whose pressure term closes the open
+mesh correctly (see :mod:`warpballoon.loads`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import mesh as meshes
+from .loads import PressureTerm
+from .materials import Material
+from .membrane import MembraneTerm
+from .model import BoundaryConditions, Model
+from .springs import SpringTerm
+
+
+def _elastic(m, material, thickness, model_kind, threads):
+    if model_kind == "membrane":
+        return MembraneTerm(m, material, thickness, threads=threads)
+    if model_kind == "springs":
+        return SpringTerm(m, material, thickness)
+    raise ValueError(f"unknown model {model_kind!r}; choose 'membrane' or 'springs'")
+
+
+def sphere_model(radius: float, thickness: float, material: Material, n: int, octants: int = 1,
+                 model_kind: str = "membrane", threads: int = 1) -> Model:
+    """Spherical balloon; with ``octants`` < 8 the cut edges slide on symmetry planes."""
+    m = meshes.sphere(radius, n, octants)
+    bc = BoundaryConditions(m.n_nodes)
+    for axis, name in enumerate(("symmetry_x", "symmetry_y", "symmetry_z")):
+        if name in m.node_sets:
+            bc.plane(m.node_sets[name], np.eye(3)[axis])
+    return Model(m, [_elastic(m, material, thickness, model_kind, threads)], bc, PressureTerm(m, "closed"))
+
+
+def clamped_disk_model(radius: float, thickness: float, material: Material, n_rings: int,
+                       sector: str = "quarter", model_kind: str = "membrane", threads: int = 1) -> Model:
+    """Flat sheet in z = 0 clamped at its rim; the volume is measured above the base plane."""
+    m = meshes.disk(radius, n_rings, sector)
+    bc = BoundaryConditions(m.n_nodes).fix(m.node_sets["rim"])
+    for axis, name in enumerate(("symmetry_x", "symmetry_y")):
+        if name in m.node_sets:
+            bc.plane(m.node_sets[name], np.eye(3)[axis])
+    return Model(m, [_elastic(m, material, thickness, model_kind, threads)], bc, PressureTerm(m, "base_z"))
+
+
+def tube_model(radius: float, thickness: float, material: Material, length: float, n_theta: int, n_z: int,
+               axial_stretch: float = 1.0, model_kind: str = "membrane", threads: int = 1) -> Model:
+    """Quarter of a long tube at fixed axial stretch: its ends slide on planes z = const.
+
+    The mesh is built at the stretched length, and the membrane's reference geometry at
+    the unstretched one, so the tube starts pre-stretched axially by ``axial_stretch``.
+    """
+    m = meshes.cylinder(radius, length, n_theta, n_z, "quarter")
+    bc = BoundaryConditions(m.n_nodes)
+    for name in ("end_0", "end_1"):
+        bc.plane(m.node_sets[name], (0.0, 0.0, 1.0))
+    bc.plane(m.node_sets["symmetry_x"], (1.0, 0.0, 0.0))
+    bc.plane(m.node_sets["symmetry_y"], (0.0, 1.0, 0.0))
+    return Model(m, [_elastic(m, material, thickness, model_kind, threads)], bc, PressureTerm(m, "tube_z"))
+
+
+def stretched_start(model: Model, axial_stretch: float) -> np.ndarray:
+    """Positions of a tube model stretched axially by λz (radius kept)."""
+    x = model.mesh.vertices.copy()
+    x[:, 2] *= axial_stretch
+    return x
+
+
+def dome_guess(model: Model, volume: float) -> np.ndarray:
+    """Paraboloid z = h (1 − r²/a²) with the given volume over a flat clamped disk.
+
+    A flat, stress-free membrane has no stiffness against pressure, so the first load
+    step of a bubble starts from this shape instead.
+    """
+    x = model.mesh.vertices.copy()
+    r2 = np.sum(x[:, :2] ** 2, axis=1)
+    a2 = r2.max()
+    share = 0.25 if "symmetry_x" in model.mesh.node_sets else 1.0  # quarter disk or full
+    x[:, 2] = 2.0 * volume / (np.pi * a2 * share) * (1.0 - r2 / a2)
+    return x

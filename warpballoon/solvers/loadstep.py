@@ -1,0 +1,90 @@
+"""Quasi-static load stepping: walk a schedule, solve each step, cut the step back on failure.
+
+The load parameter is the pressure (Pa) under pressure control or the enclosed volume (m³)
+under volume control.  A secant predictor from the last two converged steps gives each
+solve its starting point.  A step that fails is split in halves, at most ``max_cutbacks``
+times; the sub-steps are not recorded, only the scheduled loads are.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from ..model import Model, State
+from .fire import fire_solve
+from .newton import newton_solve
+
+SOLVERS = {"newton": newton_solve, "fire": fire_solve}
+
+
+class StepFailed(RuntimeError):
+    """A load step that did not converge even after all cutbacks."""
+
+
+def _solve(solver, model, state, control, load, tol):
+    kw = {"pressure": load} if control == "pressure" else {"volume": load}
+    return solver(model, state, tol=tol, **kw)
+
+
+def _predict(prev: list[State], load: float) -> State | None:
+    if len(prev) < 2 or prev[-1].load == prev[-2].load:
+        return None
+    a, b = prev[-2], prev[-1]
+    s = (load - b.load) / (b.load - a.load)
+    guess = b.copy()
+    guess.x = b.x + s * (b.x - a.x)
+    guess.pressure = b.pressure + s * (b.pressure - a.pressure)
+    return guess
+
+
+def continuation(model: Model, state: State, control: str, loads, *, solver: str = "newton",
+                 tol: float | None = None, max_cutbacks: int = 6,
+                 on_step: Callable[[int, State], None] | None = None) -> list[State]:
+    """Solve the schedule ``loads`` from ``state``; ``on_step(k, state)`` after each step.
+
+    Raises ``ValueError`` when a pressure schedule runs past the pressure maximum (no
+    equilibrium under pressure control) and :class:`StepFailed` for other failures; the
+    steps already handed to ``on_step`` are kept by the caller.
+    """
+    if control not in ("pressure", "volume"):
+        raise ValueError(f"control must be 'pressure' or 'volume', got {control!r}")
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver {solver!r}; choose one of {sorted(SOLVERS)}")
+    solve = SOLVERS[solver]
+    tol = tol if tol is not None else (1e-8 if solver == "newton" else 1e-4)
+    history = [state]
+    out = []
+    for k, target in enumerate(np.asarray(loads, float)):
+        current = history[-1]
+        pending = [target]
+        cutbacks = 0
+        while pending:
+            load = pending[-1]
+            guess = _predict(history, load) or current
+            new, ok = _solve(solve, model, guess, control, load, tol)
+            if not ok and guess is not current:
+                new, ok = _solve(solve, model, current, control, load, tol)
+            if ok:
+                new.load = load
+                history = (history + [new])[-2:]
+                current = new
+                pending.pop()
+                continue
+            cutbacks += 1
+            if cutbacks > max_cutbacks:
+                if control == "pressure" and load > current.load:
+                    raise ValueError(
+                        f"step {k}: no equilibrium found at pressure {load:.6g} Pa (last converged "
+                        f"{current.load:.6g} Pa, volume {current.volume:.6g} m^3). The pressure schedule "
+                        "probably runs past the pressure maximum of this membrane, where pressure control "
+                        "has no solution: trace the curve with volume control (--set control=volume).")
+                raise StepFailed(f"step {k}: load {load:.6g} did not converge after {max_cutbacks} cutbacks "
+                                 f"(residual {new.residual:.3g}, {new.iterations} iterations)")
+            pending.append(0.5 * (current.load + load))
+        current.extra["cutbacks"] = cutbacks
+        out.append(current)
+        if on_step is not None:
+            on_step(k, current)
+    return out
