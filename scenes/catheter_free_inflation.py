@@ -1,0 +1,114 @@
+"""Free inflation of the PDMS catheter balloon of seed 001 (its Fig. 3), against the tube reference.
+
+A quarter of a long cylindrical balloon (symmetry planes at both ends: axial stretch
+held at 1) of 4-term Ogden PDMS, inflated 0 → 15 kPa for each wall thickness.  Reports the
+pressure at which the largest principal strain reaches 140 % (the tensile limit of
+Sylgard 184 quoted by the paper).  The default radius, 1.01 mm, is the balloon of the
+wrinkled-lumen scene: mean lumen radius 1.111 mm − wrinkle amplitude 0.1 mm − gap 1 µm.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from warpballoon import observables as obs
+from warpballoon.io import ObservablesCSV, RunRecorder
+from warpballoon.materials import Ogden
+from warpballoon.plots import plot_curves, render_surface
+from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
+from warpballoon.scene import Param, script_main
+from warpballoon.setups import tube_model
+from warpballoon.solvers.loadstep import continuation
+
+NAME = "catheter_free_inflation"
+DESCRIPTION = "free inflation of PDMS catheter balloons, 0.5-2.5 um walls, 0-15 kPa (seed 001 Fig. 3)"
+PARAMETERS = [
+    Param("radius", 1.01e-3, "m", "balloon radius"),
+    Param("thicknesses", (0.5e-6, 1.0e-6, 1.5e-6, 2.0e-6, 2.5e-6), "m", "wall thicknesses, one curve each"),
+    Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r (seed 001 Table 1)"),
+    Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r"),
+    Param("length", 0.5e-3, "m", "axial length of the modelled segment"),
+    Param("n_theta", 24, "-", "elements around the quarter circumference"),
+    Param("n_z", 4, "-", "elements along the axis"),
+    Param("max_pressure", 15e3, "Pa", "final pressure"),
+    Param("steps", 30, "-", "number of load steps"),
+    Param("strain_limit", 1.4, "-", "principal strain whose pressure is reported (1.4 = 140 %)"),
+    Param("solver", "newton", "-", "newton or fire"),
+    Param("tol", 0.0, "-", "residual tolerance (0: solver default)"),
+    Param("vtu", True, "-", "write the VTU time series"),
+]
+
+
+def check(p: dict) -> None:
+    for key in ("radius", "length", "max_pressure"):
+        if p[key] <= 0:
+            raise ValueError(f"{key} must be positive, got {p[key]}")
+    if not p["thicknesses"] or min(p["thicknesses"]) <= 0:
+        raise ValueError(f"thicknesses must be positive, got {p['thicknesses']}")
+    Ogden(p["mu"], p["alpha"])
+
+
+def run(p: dict, out: Path, progress: bool = True) -> dict:
+    mat = Ogden(p["mu"], p["alpha"])
+    loads = np.linspace(0.0, p["max_pressure"], p["steps"] + 1)[1:]
+    csv_writer = ObservablesCSV(out / "observables.csv")
+    cases, curves, report = {}, [], []
+    t0 = time.perf_counter()
+    try:
+        for h in p["thicknesses"]:
+            case = f"h_{h * 1e6:g}um"
+            model = tube_model(p["radius"], h, mat, p["length"], p["n_theta"], p["n_z"])
+            rec = RunRecorder(csv_writer, model, out / case if p["vtu"] else None)
+            rows = []
+            bar = tqdm(total=len(loads) + 1, desc=f"{NAME} {case}", disable=not progress, leave=False)
+
+            def on_step(k, st):
+                lam = obs.mean_radial_position(model, st) / p["radius"]
+                p_ref = float(cylinder_pressure(mat, p["radius"], h, lam))
+                row = {"case": case, "thickness_m": h, "step": k, "pressure_Pa": st.pressure,
+                       "volume_m3": 4.0 * st.volume, "stretch": lam,
+                       "equator_radius_m": lam * p["radius"], "max_principal_strain": obs.max_principal_strain(model, st),
+                       "reference_pressure_Pa": p_ref, "pressure_error": st.pressure / p_ref - 1.0 if k else None,
+                       "iterations": st.iterations, "residual": st.residual}
+                rec.step(row, st)
+                rows.append(row)
+                bar.update(1)
+
+            state = model.initial_state()
+            on_step(0, state)
+            try:
+                final = continuation(model, state, "pressure", loads, solver=p["solver"], tol=p["tol"] or None,
+                                     on_step=lambda k, st: on_step(k + 1, st))[-1]
+            finally:
+                bar.close()
+            strain = np.array([r["max_principal_strain"] for r in rows])
+            pres = np.array([r["pressure_Pa"] for r in rows])
+            at_limit = float(np.interp(p["strain_limit"], strain, pres)) if strain[-1] >= p["strain_limit"] else None
+            ref_limit = float(cylinder_pressure(mat, p["radius"], h, 1.0 + p["strain_limit"]))
+            cases[case] = {"pressure_at_strain_limit_Pa": at_limit, "reference_pressure_at_strain_limit_Pa": ref_limit,
+                           "max_pressure_error": max(abs(r["pressure_error"]) for r in rows[1:]),
+                           "final_hoop_stretch": rows[-1]["stretch"],
+                           "reference_final_hoop_stretch": cylinder_hoop_stretch(mat, p["radius"], h, p["max_pressure"])}
+            report.append(f"{case}: strain {100 * p['strain_limit']:.0f} % at "
+                          f"{'%.0f Pa' % at_limit if at_limit else 'not reached'} (reference {ref_limit:.0f} Pa); "
+                          f"largest p error {100 * cases[case]['max_pressure_error']:.3f} %")
+            curves.append({"x": [r["max_principal_strain"] * 100 for r in rows], "y": pres / 1e3,
+                           "label": f"{h * 1e6:g} µm", "style": "points"})
+            lam_ref = np.linspace(1.0, max(rows[-1]["stretch"], 1.01), 200)
+            curves.append({"x": (lam_ref - 1) * 100, "y": cylinder_pressure(mat, p["radius"], h, lam_ref) / 1e3,
+                           "label": f"{h * 1e6:g} µm reference"})
+    finally:
+        csv_writer.close()
+    plot_curves(out / "pressure_vs_strain.png", "hoop strain [%]", "pressure [kPa]", curves,
+                "PDMS catheter balloon, free inflation (seed 001 Fig. 3)")
+    render_surface(out / "final_shape.png", final.x, model.mesh.triangles, obs.cauchy_stresses(model, final)[:, 0],
+                   "cauchy_stress_1_Pa", mirror=(True, True, False))
+    return {"cases": cases, "report": report, "simulation_wall_time_s": time.perf_counter() - t0}
+
+
+if __name__ == "__main__":
+    raise SystemExit(script_main(__import__(__name__)))

@@ -1,0 +1,112 @@
+"""Free inflation of a spherical balloon through its pressure maximum, against p(λ) in closed form.
+
+One octant of the sphere with three symmetry planes.  Volume control (default) traces the
+curve through the limit point; λ is measured as (V/V0)^(1/3) of the discrete model.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from warpballoon import observables as obs
+from warpballoon.io import ObservablesCSV, RunRecorder
+from warpballoon.materials import make_material
+from warpballoon.plots import plot_curves, render_surface
+from warpballoon.reference import sphere_limit_point, sphere_pressure
+from warpballoon.scene import Param, script_main
+from warpballoon.setups import sphere_model
+from warpballoon.solvers.loadstep import continuation
+
+NAME = "spherical_balloon"
+DESCRIPTION = "spherical balloon inflated through its pressure maximum (closed-form reference)"
+PARAMETERS = [
+    Param("radius", 0.05, "m", "reference radius R"),
+    Param("thickness", 3e-4, "m", "wall thickness H"),
+    Param("material", "mooney_rivlin", "-", "neo_hookean, mooney_rivlin or ogden"),
+    Param("c10", 0.9e6, "Pa", "C10 (neo-Hookean, Mooney-Rivlin); E = 6(C10 + C01) = 6 MPa as seed 000"),
+    Param("c01", 0.1e6, "Pa", "C01 (Mooney-Rivlin); C01/C10 < 0.21 keeps a pressure maximum"),
+    Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r"),
+    Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r"),
+    Param("n", 12, "-", "mesh resolution: divisions of an octant edge"),
+    Param("control", "volume", "-", "volume or pressure"),
+    Param("max_stretch", 3.0, "-", "final stretch (volume control)"),
+    Param("max_pressure", 1000.0, "Pa", "final pressure (pressure control)"),
+    Param("steps", 20, "-", "number of load steps"),
+    Param("solver", "newton", "-", "newton or fire"),
+    Param("tol", 0.0, "-", "residual tolerance (0: solver default)"),
+    Param("vtu", True, "-", "write the VTU time series"),
+]
+
+
+def check(p: dict) -> None:
+    for key in ("radius", "thickness", "max_pressure"):
+        if p[key] <= 0:
+            raise ValueError(f"{key} must be positive, got {p[key]}")
+    if p["max_stretch"] <= 1:
+        raise ValueError("max_stretch must exceed 1")
+    if p["control"] not in ("volume", "pressure"):
+        raise ValueError(f"control must be 'volume' or 'pressure', got {p['control']!r}")
+    material(p)
+
+
+def material(p):
+    return make_material(p["material"], c10=p["c10"], c01=p["c01"], mu=p["mu"], alpha=p["alpha"])
+
+
+def run(p: dict, out: Path, progress: bool = True) -> dict:
+    mat = material(p)
+    model = sphere_model(p["radius"], p["thickness"], mat, p["n"], octants=1)
+    state = model.initial_state()
+    v0 = state.volume
+    if p["control"] == "volume":
+        loads = v0 * np.linspace(1.0, p["max_stretch"], p["steps"] + 1)[1:] ** 3
+    else:
+        loads = np.linspace(0.0, p["max_pressure"], p["steps"] + 1)[1:]
+    csv_writer = ObservablesCSV(out / "observables.csv")
+    rec = RunRecorder(csv_writer, model, out if p["vtu"] else None)
+    rows = []
+
+    def on_step(k, st):
+        lam = (st.volume / v0) ** (1.0 / 3.0)
+        p_ref = float(sphere_pressure(mat, p["radius"], p["thickness"], lam))
+        row = {"step": k, "pressure_Pa": st.pressure, "volume_m3": 8.0 * st.volume,
+               "stretch": lam, "equator_radius_m": obs.equator_radius(model, st),
+               "pole_height_m": obs.pole_height(model, st),
+               "max_principal_strain": obs.max_principal_strain(model, st),
+               "reference_pressure_Pa": p_ref, "pressure_error": st.pressure / p_ref - 1.0 if k else None,
+               "iterations": st.iterations, "residual": st.residual}
+        rec.step(row, st)
+        rows.append(row)
+        bar.update(1)
+
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(loads) + 1, desc=NAME, disable=not progress, leave=False)
+    try:
+        on_step(0, state)
+        final = continuation(model, state, p["control"], loads, solver=p["solver"], tol=p["tol"] or None,
+                             on_step=lambda k, st: on_step(k + 1, st))[-1]
+    finally:
+        bar.close()
+        csv_writer.close()
+    wall = time.perf_counter() - t0
+    lam_ref = np.linspace(1.0, max(r["stretch"] for r in rows), 300)
+    plot_curves(out / "pressure_vs_stretch.png", "stretch λ = r/R", "pressure [Pa]", [
+        {"x": lam_ref, "y": sphere_pressure(mat, p["radius"], p["thickness"], lam_ref), "label": "closed form"},
+        {"x": [r["stretch"] for r in rows], "y": [r["pressure_Pa"] for r in rows], "label": "warpballoon",
+         "style": "points"}], f"Spherical balloon, {p['material']}")
+    render_surface(out / "final_shape.png", final.x, model.mesh.triangles, obs.stretches(model, final)[:, 0],
+                   "stretch_1", mirror=(True, True, True))
+    errs = [abs(r["pressure_error"]) for r in rows[1:]]
+    limit = sphere_limit_point(mat, p["radius"], p["thickness"])
+    return {"max_pressure_error": max(errs), "limit_point": limit, "simulation_wall_time_s": wall,
+            "report": [f"{p['material']} sphere: largest p(λ) error {100 * max(errs):.3f} % over {len(errs)} steps "
+                       f"up to λ = {rows[-1]['stretch']:.3f}" + (f"; limit point λ = {limit[0]:.4f}, "
+                                                                 f"p = {limit[1]:.2f} Pa" if limit else "")]}
+
+
+if __name__ == "__main__":
+    raise SystemExit(script_main(__import__(__name__)))

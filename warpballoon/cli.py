@@ -1,0 +1,98 @@
+"""Command line: ``warpballoon list | run NAME | reference CASE``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .io import write_table
+from .scene import Param, describe, resolve, run_reporting
+
+
+def load_scene(name: str):
+    from . import scenes
+
+    if name not in scenes.SCENES:
+        raise ValueError(f"unknown scene {name!r}; available: {', '.join(scenes.SCENES)}")
+    return importlib.import_module(f"warpballoon.scenes.{name}")
+
+
+_MATERIAL = [Param("material", "neo_hookean", "-", "neo_hookean, mooney_rivlin or ogden"),
+             Param("c10", 115590.0, "Pa", "C10"), Param("c01", 0.0, "Pa", "C01"),
+             Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r"),
+             Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r")]
+REFERENCES = {
+    "sphere": _MATERIAL + [Param("radius", 0.05, "m", "R"), Param("thickness", 3e-4, "m", "H"),
+                           Param("max_stretch", 3.0, "-", "largest λ"), Param("points", 200, "-", "rows")],
+    "cylinder": _MATERIAL + [Param("radius", 1.01e-3, "m", "R"), Param("thickness", 0.5e-6, "m", "H"),
+                             Param("axial_stretch", 1.0, "-", "λz"), Param("max_stretch", 2.4, "-", "largest λθ"),
+                             Param("points", 200, "-", "rows")],
+    "clamped_disk": _MATERIAL + [Param("radius", 0.075, "m", "a"), Param("thickness", 1.57e-3, "m", "H"),
+                                 Param("max_pole_stretch", 3.5, "-", "largest pole stretch"),
+                                 Param("points", 40, "-", "rows")],
+}
+
+
+def reference_table(case: str, sets) -> dict:
+    from . import reference as ref
+    from .materials import make_material
+
+    if case not in REFERENCES:
+        raise ValueError(f"unknown reference {case!r}; available: {', '.join(REFERENCES)}")
+    p = resolve(REFERENCES[case], sets)
+    mat = make_material(p["material"], c10=p["c10"], c01=p["c01"], mu=p["mu"], alpha=p["alpha"])
+    if case == "sphere":
+        lam = np.linspace(1.0, p["max_stretch"], p["points"])
+        return {"stretch": lam, "pressure_Pa": ref.sphere_pressure(mat, p["radius"], p["thickness"], lam),
+                "volume_m3": ref.sphere_volume(p["radius"], lam)}
+    if case == "cylinder":
+        lam = np.linspace(1.0, p["max_stretch"], p["points"])
+        return {"hoop_stretch": lam,
+                "pressure_Pa": ref.cylinder_pressure(mat, p["radius"], p["thickness"], lam, p["axial_stretch"])}
+    disk = ref.ClampedDisk(mat, p["radius"], p["thickness"])
+    sols = disk.curve(np.linspace(1.0 + 1e-3, p["max_pole_stretch"], p["points"]))
+    return {"pole_stretch": [s.pole_stretch for s in sols], "pressure_Pa": [s.pressure for s in sols],
+            "pole_height_m": [s.pole_height for s in sols], "volume_m3": [s.volume for s in sols]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="warpballoon", description="inflated hyperelastic membranes (SI units)")
+    sub = ap.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="list scenes and their parameters")
+    r = sub.add_parser("run", help="run a scene")
+    r.add_argument("scene")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    r.add_argument("--out", default=None)
+    r.add_argument("--no-progress", action="store_true")
+    f = sub.add_parser("reference", help="write a reference curve as CSV")
+    f.add_argument("case", help=", ".join(REFERENCES))
+    f.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    f.add_argument("--out", required=True)
+    a = ap.parse_args(argv)
+    try:
+        if a.command == "list":
+            from . import scenes
+
+            for name in scenes.SCENES:
+                print(describe(load_scene(name)) + "\n")
+            print("references: " + ", ".join(REFERENCES) + " (warpballoon reference CASE --set ... --out FILE.csv)")
+            return 0
+        if a.command == "run":
+            scene = load_scene(a.scene)
+            return run_reporting(scene, a.set, a.out or f"results/{a.scene}", not a.no_progress)
+        table = reference_table(a.case, a.set)
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        write_table(Path(a.out), table)
+        print(f"reference {a.case} written to {a.out}")
+        return 0
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
