@@ -1,0 +1,16 @@
+import warnings
+
+import numpy as np
+import pytest
+import warp as wp
+
+wp.config.quiet = True
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261214)
+
+
+def pytest_configure(config):
+    warnings.filterwarnings("ignore", message="mesh quality")
