@@ -73,13 +73,16 @@ def energy_and_stress(c: wp.mat22d, m: MaterialParams):
         dq = wp.sqrt(wp.max(half * half * (c[0, 0] - c[1, 1]) * (c[0, 0] - c[1, 1]) + c[0, 1] * c[1, 0], f64(0.0)))
         c1 = mean + dq
         c2 = det / c1
+        # powers through logarithms, and λ3^α = 1/(λ1^α λ2^α): two exp per term
+        log1 = wp.log(c1)
+        log2 = wp.log(c2)
         for r in range(m.n_terms):
             mu = m.mu[r]
             al = m.alpha[r]
             e = half * al
-            p1 = wp.pow(c1, e)
-            p2 = wp.pow(c2, e)
-            p3 = wp.pow(det, -e)
+            p1 = wp.exp(e * log1)
+            p2 = wp.exp(e * log2)
+            p3 = one / (p1 * p2)
             w += mu / al * (p1 + p2 + p3 - f64(3.0))
             # φ(c) = μ/α c^(α/2): φ' = μ/2 c^(α/2 - 1)
             d1 = half * mu * p1 / c1
