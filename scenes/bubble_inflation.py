@@ -154,7 +154,8 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         try:
             model, final, rows = inflate(p, c10, csv_writer, out, progress, case)
         finally:
-            csv_writer.close() if c10 == p["c10"][-1] else None
+            if c10 == p["c10"][-1]:
+                csv_writer.close()
         t_sim = time.perf_counter() - t_sim
         cmp_ = compare(rows, ref)
         cmp_.update(simulation_wall_time_s=t_sim, iterations=int(sum(r["iterations"] for r in rows)),

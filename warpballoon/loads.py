@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from .membrane import shift_node
 from .mesh import Mesh
 
 f64 = wp.float64
@@ -75,24 +76,8 @@ def volume_hessian_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.ve
     i = tri[t]
     h = f64(1.0)
     for col in range(9):
-        node = col // 3
-        d = wp.vec3d()
-        d[col % 3] = h
-        p0 = x[i[0]]
-        p1 = x[i[1]]
-        p2 = x[i[2]]
-        q0 = p0
-        q1 = p1
-        q2 = p2
-        if node == 0:
-            p0 = p0 + d
-            q0 = q0 - d
-        elif node == 1:
-            p1 = p1 + d
-            q1 = q1 - d
-        else:
-            p2 = p2 + d
-            q2 = q2 - d
+        p0, p1, p2 = shift_node(x[i[0]], x[i[1]], x[i[2]], col, h)
+        q0, q1, q2 = shift_node(x[i[0]], x[i[1]], x[i[2]], col, -h)
         va, a0, a1, a2 = triangle_volume(p0, p1, p2, w)
         vb, b0, b1, b2 = triangle_volume(q0, q1, q2, w)
         for r in range(3):

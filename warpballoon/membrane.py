@@ -130,6 +130,19 @@ def membrane_forces_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.v
     wp.atomic_sub(f, i[2], g2)
 
 
+@wp.func
+def shift_node(x0: wp.vec3d, x1: wp.vec3d, x2: wp.vec3d, col: int, h: wp.float64):
+    """The triangle with coordinate ``col`` (node col // 3, axis col % 3) moved by h."""
+    d = wp.vec3d()
+    d[col % 3] = h
+    node = col // 3
+    if node == 0:
+        return x0 + d, x1, x2
+    if node == 1:
+        return x0, x1 + d, x2
+    return x0, x1, x2 + d
+
+
 @wp.kernel
 def membrane_hessian_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.vec3i),
                             dinv: wp.array(dtype=wp.mat22d), ah: wp.array(dtype=wp.float64),
@@ -148,24 +161,8 @@ def membrane_hessian_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.
     size = wp.max(wp.length(xs1 - xs0), wp.length(xs2 - xs0))
     h = rel_step * size
     for col in range(9):
-        node = col // 3
-        d = wp.vec3d()
-        d[col % 3] = h
-        p0 = xs0
-        p1 = xs1
-        p2 = xs2
-        q0 = xs0
-        q1 = xs1
-        q2 = xs2
-        if node == 0:
-            p0 = xs0 + d
-            q0 = xs0 - d
-        elif node == 1:
-            p1 = xs1 + d
-            q1 = xs1 - d
-        else:
-            p2 = xs2 + d
-            q2 = xs2 - d
+        p0, p1, p2 = shift_node(xs0, xs1, xs2, col, h)
+        q0, q1, q2 = shift_node(xs0, xs1, xs2, col, -h)
         ea, a0, a1, a2 = triangle_gradient(p0, p1, p2, dinv[t], ah[t], m)
         eb, b0, b1, b2 = triangle_gradient(q0, q1, q2, dinv[t], ah[t], m)
         inv = f64(0.5) / h

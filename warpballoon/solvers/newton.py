@@ -28,7 +28,8 @@ def force_scale(model: Model, x: np.ndarray, pressure: float) -> float:
 
 def residual_norms(model: Model, x: np.ndarray, pressure: float) -> tuple[np.ndarray, float]:
     """Projected out-of-balance forces (n, 3) and their largest nodal magnitude, N."""
-    model.pressure.set_pressure(pressure) if model.pressure is not None else None
+    if model.pressure is not None:
+        model.pressure.set_pressure(pressure)
     _, f = model.energy_forces(x)
     return f, float(np.sqrt(np.max(np.sum(f * f, axis=1))))
 
