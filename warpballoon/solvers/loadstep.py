@@ -24,6 +24,9 @@ class StepFailed(RuntimeError):
 
 
 def _solve(solver, model, state, control, load, tol):
+    if model.bc.prescribed:
+        state = state.copy()
+        model.bc.apply_prescribed(state.x, model.mesh.vertices, load)
     kw = {"pressure": load} if control == "pressure" else {"volume": load}
     return solver(model, state, tol=tol, **kw)
 
