@@ -111,7 +111,7 @@ def bench_forces(sizes, materials):
     return out
 
 
-def bench_disk_curve(solver, max_seconds):
+def bench_disk_curve(solver):
     import importlib
     from pathlib import Path
     import tempfile
@@ -145,7 +145,7 @@ def main():
     result = {"machine": {"cpu": platform.processor() or platform.machine(), "python": platform.python_version(),
                           "warp": wp.__version__},
               "force_evaluation": bench_forces(sizes, {"neo_hookean": NeoHookean(1e5), "ogden_4": PDMS_SYLGARD184}),
-              "clamped_disk_curve": [bench_disk_curve("newton", 60)] + ([] if a.quick else [bench_disk_curve("fire", 600)])}
+              "clamped_disk_curve": [bench_disk_curve("newton")] + ([] if a.quick else [bench_disk_curve("fire")])}
     text = json.dumps(result, indent=2)
     print(text)
     if a.out:
