@@ -136,3 +136,49 @@ class PressureTerm:
         hb = wp.zeros((len(self.tri), 9, 9), dtype=f64, device=self.device)
         wp.launch(volume_hessian_kernel, dim=len(self.tri), inputs=[x, self.tri, self.w, hb], device=self.device)
         return hb.numpy(), self.tri.numpy()
+
+
+class GasLaw:
+    """A fixed amount of ideal gas enclosed by the membrane: p V^γ = C.
+
+    ``kind="isothermal"`` is γ = 1 (pV = const), ``"adiabatic"`` uses the heat-capacity
+    ratio ``gamma`` (1.4 for air).  :meth:`charge` fixes C from the state after
+    pre-inflation.  The volume is whatever the model measures (an octant model's volume
+    is an eighth of the balloon's; C scales with it and p does not).  Units: Pa, m³.
+    """
+
+    def __init__(self, kind: str = "isothermal", gamma: float = 1.4):
+        if kind not in ("isothermal", "adiabatic"):
+            raise ValueError(f"gas law must be 'isothermal' or 'adiabatic', got {kind!r}")
+        if kind == "adiabatic" and not (gamma > 1.0 and np.isfinite(gamma)):
+            raise ValueError(f"adiabatic gas needs a heat-capacity ratio gamma > 1, got {gamma}")
+        self.kind = kind
+        self.gamma = 1.0 if kind == "isothermal" else float(gamma)
+        self.constant = None
+
+    def charge(self, pressure: float, volume: float) -> "GasLaw":
+        if pressure <= 0 or volume <= 0:
+            raise ValueError(f"the gas needs a positive pressure and volume to start from, got "
+                             f"p = {pressure} Pa, V = {volume} m^3")
+        self.constant = float(pressure) * float(volume) ** self.gamma
+        return self
+
+    def _check(self):
+        if self.constant is None:
+            raise ValueError("charge the gas (GasLaw.charge(p, V)) before using it")
+
+    def pressure(self, volume: float) -> float:
+        self._check()
+        return self.constant / float(volume) ** self.gamma
+
+    def volume_at(self, pressure: float) -> float:
+        """The volume (m³) the gas fills at ``pressure`` (Pa)."""
+        self._check()
+        return (self.constant / pressure) ** (1.0 / self.gamma)
+
+    def dvolume_dp(self, pressure: float) -> float:
+        return -self.volume_at(pressure) / (self.gamma * pressure)
+
+    def invariant(self, pressure: float, volume: float) -> float:
+        """p V^γ: constant along any run with this gas."""
+        return float(pressure) * float(volume) ** self.gamma

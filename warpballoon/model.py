@@ -86,10 +86,11 @@ class BoundaryConditions:
 
 @dataclass
 class State:
-    """What changes during a run: positions, velocities and the load.
+    """What changes during a run: positions, velocities, the load and the contact history.
 
     x, v : (n, 3) float64, m and m/s; pressure in Pa; volume in m³; load is the value of
-    the load parameter the State was solved for (pressure, volume, plate displacement …).
+    the load parameter the State was solved for (pressure, volume, plate displacement …);
+    history maps a term's index to its history (friction anchors, stick/slip flags).
     """
 
     x: np.ndarray
@@ -99,10 +100,12 @@ class State:
     load: float = 0.0
     iterations: int = 0
     residual: float = 0.0
+    history: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
 
     def copy(self) -> "State":
-        return dataclasses.replace(self, x=self.x.copy(), v=self.v.copy(), extra=dict(self.extra))
+        return dataclasses.replace(self, x=self.x.copy(), v=self.v.copy(), extra=dict(self.extra),
+                                   history={k: {a: b.copy() for a, b in v.items()} for k, v in self.history.items()})
 
 
 class Model:
@@ -120,7 +123,8 @@ class Model:
         self.proj = wp.array(self.bc.proj, dtype=wp.mat33d, device=device)
         self._f = wp.zeros(mesh.n_nodes, dtype=wp.vec3d, device=device)
         self._e = wp.zeros(1, dtype=f64, device=device)
-        thickness = np.mean([getattr(t, "thickness", np.ones(1)).mean() for t in terms]) if terms else 1.0
+        thick = [t.thickness.mean() for t in terms if hasattr(t, "thickness")]
+        thickness = float(np.mean(thick)) if thick else 1.0
         self.nodal_mass = density * thickness * mesh.nodal_areas()
         self._patterns = {}
 
@@ -156,6 +160,32 @@ class Model:
 
     def volume(self, x: np.ndarray) -> float:
         return self.pressure.volume(self.to_device(x))
+
+    # ---- loads and history-dependent terms -------------------------------------------
+    def set_load(self, load: float) -> None:
+        """Move every load-driven part of the model (colliders) to the load parameter's value."""
+        for t in self.terms:
+            if hasattr(t, "set_load"):
+                t.set_load(load)
+
+    def contacts(self) -> list:
+        return [t for t in self.terms if hasattr(t, "commit")]
+
+    def restore_history(self, state: State) -> None:
+        """Give the history-dependent terms the history stored in ``state``."""
+        for k, t in enumerate(self.terms):
+            if hasattr(t, "set_history"):
+                t.set_history(state.history.get(k))
+
+    def commit(self, state: State) -> float:
+        """Update history-dependent terms from converged ``state``, store it there, and say
+        how much changed (0: the state is a fixed point of the history update)."""
+        change = 0.0
+        for k, t in enumerate(self.terms):
+            if hasattr(t, "commit"):
+                change = max(change, t.commit(state.x))
+                state.history[k] = t.get_history()
+        return change
 
     # ---- sparse Hessian (Newton) -------------------------------------------------
     def assemble(self, blocks: np.ndarray, nodes: np.ndarray) -> sp.csr_matrix:

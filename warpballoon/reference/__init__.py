@@ -4,6 +4,7 @@ from .clamped_disk import ClampedDisk, DiskSolution
 from .closed_form import (cylinder_hoop_stretch, cylinder_pressure, sphere_limit_point, sphere_pressure,
                           sphere_volume)
 from .ogden import MembraneEnergy
+from .plates import PlatesProblem, PlatesSolution
 
-__all__ = ["ClampedDisk", "DiskSolution", "MembraneEnergy", "cylinder_hoop_stretch", "cylinder_pressure",
+__all__ = ["ClampedDisk", "DiskSolution", "MembraneEnergy", "PlatesProblem", "PlatesSolution", "cylinder_hoop_stretch", "cylinder_pressure",
            "sphere_limit_point", "sphere_pressure", "sphere_volume"]

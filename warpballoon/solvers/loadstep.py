@@ -1,7 +1,11 @@
 """Quasi-static load stepping: walk a schedule, solve each step, cut the step back on failure.
 
-The load parameter is the pressure (Pa) under pressure control or the enclosed volume (m³)
-under volume control.  A secant predictor from the last two converged steps gives each
+The load parameter is the pressure (Pa) under pressure control, the enclosed volume (m³)
+under volume control, or the displacement of the moving colliders (m) under displacement
+control, where the pressure follows from an enclosed gas (or stays at the starting
+pressure).  With friction, each converged step updates the contact history (anchors,
+stick/slip) and is solved again until that update changes nothing (at most ``max_lag``
+passes).  A secant predictor from the last two converged steps gives each
 solve its starting point.  A step that fails is split in halves, at most ``max_cutbacks``
 times; the sub-steps are not recorded, only the scheduled loads are.
 """
@@ -23,12 +27,30 @@ class StepFailed(RuntimeError):
     """A load step that did not converge even after all cutbacks."""
 
 
-def _solve(solver, model, state, control, load, tol):
+CONTROLS = ("pressure", "volume", "displacement")
+
+
+def _solve(solver, model, state, control, load, tol, gas, max_lag, lag_tol):
+    state = state.copy()
     if model.bc.prescribed:
-        state = state.copy()
         model.bc.apply_prescribed(state.x, model.mesh.vertices, load)
-    kw = {"pressure": load} if control == "pressure" else {"volume": load}
-    return solver(model, state, tol=tol, **kw)
+    if control == "pressure":
+        kw = {"pressure": load}
+    elif control == "volume":
+        kw = {"volume": load}
+    else:
+        model.set_load(load)
+        kw = {"gas": gas} if gas is not None else {"pressure": state.pressure}
+    new = state
+    for _ in range(max(1, max_lag)):
+        model.restore_history(new)
+        new, ok = solver(model, new, tol=tol, **kw)
+        if not ok:
+            return new, False
+        if not model.contacts() or model.commit(new) <= lag_tol:
+            return new, True
+    new.residual = np.inf
+    return new, False
 
 
 def _predict(prev: list[State], load: float) -> State | None:
@@ -43,16 +65,23 @@ def _predict(prev: list[State], load: float) -> State | None:
 
 
 def continuation(model: Model, state: State, control: str, loads, *, solver: str = "newton",
-                 tol: float | None = None, max_cutbacks: int = 6,
-                 on_step: Callable[[int, State], None] | None = None) -> list[State]:
+                 tol: float | None = None, max_cutbacks: int = 6, gas=None, max_lag: int = 8,
+                 lag_tol: float = 1e-3, on_step: Callable[[int, State], None] | None = None) -> list[State]:
     """Solve the schedule ``loads`` from ``state``; ``on_step(k, state)`` after each step.
+
+    ``gas`` (a charged :class:`~warpballoon.loads.GasLaw`) closes displacement control;
+    without it the pressure stays at ``state.pressure``.
 
     Raises ``ValueError`` when a pressure schedule runs past the pressure maximum (no
     equilibrium under pressure control) and :class:`StepFailed` for other failures; the
     steps already handed to ``on_step`` are kept by the caller.
     """
-    if control not in ("pressure", "volume"):
-        raise ValueError(f"control must be 'pressure' or 'volume', got {control!r}")
+    if control not in CONTROLS:
+        raise ValueError(f"control must be one of {CONTROLS}, got {control!r}")
+    if control == "displacement" and solver != "newton":
+        raise ValueError("displacement control (moving colliders, enclosed gas) needs solver='newton'")
+    if gas is not None and control != "displacement":
+        raise ValueError("an enclosed gas sets the pressure itself: use it with displacement control")
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}; choose one of {sorted(SOLVERS)}")
     solve = SOLVERS[solver]
@@ -66,9 +95,9 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
         while pending:
             load = pending[-1]
             guess = _predict(history, load) or current
-            new, ok = _solve(solve, model, guess, control, load, tol)
+            new, ok = _solve(solve, model, guess, control, load, tol, gas, max_lag, lag_tol)
             if not ok and guess is not current:
-                new, ok = _solve(solve, model, current, control, load, tol)
+                new, ok = _solve(solve, model, current, control, load, tol, gas, max_lag, lag_tol)
             if ok:
                 new.load = load
                 history = (history + [new])[-2:]

@@ -5,8 +5,10 @@ conditions) and, under volume control, the pressure p:
 
     pressure control:  Kₜ dq = f,             Kₜ = Tᵀ(K − p ∂²V) T
     volume control:    [Kₜ  −b; −bᵀ  0] [dq; dp] = [f; V − V*],  b = Tᵀ ∂V/∂x
+    enclosed gas:      [Kₜ  −b; −bᵀ  G'] [dq; dp] = [f; V − G(p)]
 
-where f are the out-of-balance forces.  Residual and tangent come from the same energy
+where f are the out-of-balance forces and G(p) is the volume the gas fills at pressure p
+(a fixed volume is G = V*, G' = 0).  Residual and tangent come from the same energy
 (the tangent by central differences of the exact element gradients).  Steps are damped
 by backtracking on the scaled residual and, when a step does not reduce it, by a
 Levenberg–Marquardt shift of the tangent.
@@ -35,19 +37,28 @@ def residual_norms(model: Model, x: np.ndarray, pressure: float) -> tuple[np.nda
 
 
 def newton_solve(model: Model, state: State, *, pressure: float | None = None,
-                 volume: float | None = None, tol: float = 1e-8, max_iter: int = 60) -> tuple[State, bool]:
-    """Solve one load step from ``state``; give exactly one of ``pressure`` (Pa) or ``volume`` (m³).
+                 volume: float | None = None, gas=None, tol: float = 1e-8,
+                 max_iter: int = 60) -> tuple[State, bool]:
+    """Solve one load step from ``state``; give exactly one of ``pressure`` (Pa), ``volume``
+    (m³) or ``gas`` (a charged :class:`~warpballoon.loads.GasLaw`).
 
     Converged when the largest nodal residual force is below ``tol`` × the pressure-force
-    scale and, under volume control, |V − V*| < ``tol`` · V*.  Returns (new state, converged).
+    scale and, under volume or gas control, |V − G(p)| < ``tol`` · V.  Returns (new state,
+    converged).
     """
-    if (pressure is None) == (volume is None):
-        raise ValueError("give exactly one of pressure or volume")
-    volume_control = volume is not None
+    if sum(v is not None for v in (pressure, volume, gas)) != 1:
+        raise ValueError("give exactly one of pressure, volume or gas")
+    volume_control = volume is not None or gas is not None
+    if gas is not None:
+        target, slope = gas.volume_at, gas.dvolume_dp
+    elif volume is not None:
+        target, slope = (lambda p: volume), (lambda p: 0.0)
     if model.pressure is None:
         raise ValueError("newton_solve needs a model with a pressure term")
     st = state.copy()
     x, p = st.x, (st.pressure if volume_control else float(pressure))
+    if gas is not None and p <= 0:
+        p = gas.pressure(model.volume(x))
     t = model.bc.reduced_basis()
     tt = t.T.tocsr()
     shift = 0.0
@@ -58,8 +69,11 @@ def newton_solve(model: Model, state: State, *, pressure: float | None = None,
         err = fmax / scale
         c = 0.0
         if volume_control:
-            c = model.volume(x) - volume
-            err = max(err, abs(c) / abs(volume))
+            if p <= 0 and gas is not None:
+                return f, np.inf, np.inf
+            v_target = target(p)
+            c = model.volume(x) - v_target
+            err = max(err, abs(c) / abs(v_target))
         return f, c, err
 
     f, c, err = measure(x, p)
@@ -79,7 +93,8 @@ def newton_solve(model: Model, state: State, *, pressure: float | None = None,
             try:
                 if volume_control:
                     bc = sp.csc_matrix(b[:, None])
-                    m = sp.bmat([[a_s, -bc], [-bc.T, None]], format="csc")
+                    corner = sp.csc_matrix([[slope(p)]]) if slope(p) != 0.0 else None
+                    m = sp.bmat([[a_s, -bc], [-bc.T, corner]], format="csc")
                     sol = spla.spsolve(m, np.append(fr, c))
                     dq, dp = sol[:-1], sol[-1]
                 else:

@@ -1,0 +1,232 @@
+"""Contact between membrane nodes and a rigid collider, with Coulomb friction (Warp, float64).
+
+Normal contact is a penalty energy on the penetration g = max(0, −d) of each node,
+
+    E_n = ½ kᵢ g²,
+
+with nodal stiffness kᵢ (N/m) chosen from an expected contact pressure so that the largest
+penetration stays below a stated depth (:meth:`ContactTerm.calibrate`).
+
+Friction is incremental and history dependent, for quasi-static load stepping.  A node that
+touches the collider gets an anchor — the point of the collider's surface where it touched,
+fixed to the (moving) body — and a tangential elastic–slip energy of its tangential offset
+u from the anchor (measured in the tangent plane at the anchor):
+
+    E_t = ½ kᵢ |u|²                       while kᵢ |u| ≤ μ Fₙ  (stick)
+    E_t = μ Fₙ (|u| − μ Fₙ / (2 kᵢ))       otherwise          (slip: force μ Fₙ)
+
+with the normal force Fₙ lagged from the last converged state.  After each converged step
+:meth:`ContactTerm.commit` moves the anchors of slipping nodes to where the slip leaves them,
+anchors new contacts and releases nodes that lifted off; the load stepper re-solves until
+nothing changes (the lagged fixed point).  μ = 0 is frictionless (no anchors at all) and
+μ = inf is no-slip (the stick energy without a cap).  Units: m, N, J.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .colliders import Collider, ColliderParams, signed_distance
+from .mesh import Mesh
+
+f64 = wp.float64
+
+FREE, STICK, SLIP = 0, 1, 2
+
+
+@wp.func
+def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, no_slip: int,
+                anchored: int, anchor: wp.vec3d, anchor_n: wp.vec3d):
+    """Contact energy of one node and its gradient ∂E/∂p."""
+    d, n = signed_distance(p, c)
+    e = f64(0.0)
+    g = wp.vec3d()
+    if d < f64(0.0):
+        e = f64(0.5) * k * d * d
+        g = k * d * n
+    if anchored == 1:
+        u = p - c.offset - anchor
+        ut = u - anchor_n * wp.dot(u, anchor_n)
+        m = wp.length(ut)
+        if no_slip == 1 or k * m <= cap:
+            e += f64(0.5) * k * m * m
+            g += k * ut
+        else:
+            e += cap * (m - cap / (f64(2.0) * k))
+            g += ut * (cap / m)
+    return e, g
+
+
+@wp.kernel
+def contact_forces_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int), c: ColliderParams,
+                          k: wp.array(dtype=wp.float64), cap: wp.array(dtype=wp.float64), no_slip: int,
+                          anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
+                          anchor_n: wp.array(dtype=wp.vec3d), energy: wp.array(dtype=wp.float64),
+                          f: wp.array(dtype=wp.vec3d)):
+    j = wp.tid()
+    i = nodes[j]
+    e, g = node_energy(x[i], c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j])
+    if e != f64(0.0):
+        wp.atomic_add(energy, 0, e)
+    f[i] = f[i] - g
+
+
+@wp.kernel
+def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int), c: ColliderParams,
+                           k: wp.array(dtype=wp.float64), cap: wp.array(dtype=wp.float64), no_slip: int,
+                           anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
+                           anchor_n: wp.array(dtype=wp.vec3d), step: wp.float64,
+                           hess: wp.array3d(dtype=wp.float64)):
+    """3×3 nodal Hessian by central differences of the exact nodal gradient."""
+    j = wp.tid()
+    i = nodes[j]
+    for col in range(3):
+        dp = wp.vec3d()
+        dp[col] = step
+        ea, ga = node_energy(x[i] + dp, c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j])
+        eb, gb = node_energy(x[i] - dp, c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j])
+        for r in range(3):
+            hess[j, r, col] = (ga[r] - gb[r]) / (f64(2.0) * step)
+
+
+class ContactTerm:
+    """Contact of the nodes ``nodes`` (default all) of ``mesh`` with one ``collider``.
+
+    ``friction`` is the Coulomb coefficient μ ≥ 0 (``float('inf')`` for no-slip).
+    ``stiffness`` is the nodal penalty stiffness, N/m (scalar or per node); usually set
+    by :meth:`calibrate` instead.
+    """
+
+    name = "contact"
+
+    def __init__(self, mesh: Mesh, collider: Collider, friction: float = 0.0, stiffness=1.0,
+                 nodes=None, device=None):
+        friction = float(friction)
+        if not (friction >= 0.0):
+            raise ValueError(f"friction coefficient must be >= 0 (inf for no-slip), got {friction}")
+        self.mesh, self.collider, self.device = mesh, collider, device
+        self.friction = friction
+        self.no_slip = int(np.isinf(friction))
+        self.nodes_np = np.arange(mesh.n_nodes) if nodes is None else np.asarray(nodes, int).ravel()
+        self.nodes = wp.array(self.nodes_np, dtype=int, device=device)
+        m = len(self.nodes_np)
+        self.k_np = np.broadcast_to(np.asarray(stiffness, float), (m,)).copy()
+        self.k = wp.array(self.k_np, dtype=f64, device=device)
+        self._history = dict(anchored=np.zeros(m, np.int32), anchor=np.zeros((m, 3)),
+                             anchor_n=np.zeros((m, 3)), normal_force=np.zeros(m), status=np.zeros(m, np.int32))
+        self._upload()
+
+    # ---- parameters -------------------------------------------------------------
+    def calibrate(self, x: np.ndarray, pressure: float, penetration: float) -> None:
+        """Set kᵢ so that a contact pressure ``pressure`` (Pa) on the current nodal area gives
+        half the allowed ``penetration`` (m)."""
+        if penetration <= 0 or not np.isfinite(penetration):
+            raise ValueError(f"allowed penetration must be positive, got {penetration}")
+        area = self.mesh.nodal_areas(x)[self.nodes_np]
+        self.k_np = 2.0 * abs(pressure) * area / penetration
+        self.k = wp.array(self.k_np, dtype=f64, device=self.device)
+
+    def set_load(self, load: float) -> None:
+        self.collider.set_load(load)
+
+    # ---- history (anchors, lagged normal force, stick/slip) -------------------------
+    def get_history(self) -> dict:
+        return {key: v.copy() for key, v in self._history.items()}
+
+    def set_history(self, history: dict | None) -> None:
+        if history is None:
+            m = len(self.nodes_np)
+            history = dict(anchored=np.zeros(m, np.int32), anchor=np.zeros((m, 3)), anchor_n=np.zeros((m, 3)),
+                           normal_force=np.zeros(m), status=np.zeros(m, np.int32))
+        self._history = {key: v.copy() for key, v in history.items()}
+        self._upload()
+
+    def _upload(self):
+        h = self._history
+        cap = self.friction * h["normal_force"] if not self.no_slip else np.zeros_like(h["normal_force"])
+        self.cap = wp.array(cap, dtype=f64, device=self.device)
+        self.anchored = wp.array(h["anchored"] if self.friction > 0 else np.zeros_like(h["anchored"]),
+                                 dtype=int, device=self.device)
+        self.anchor = wp.array(h["anchor"], dtype=wp.vec3d, device=self.device)
+        self.anchor_n = wp.array(h["anchor_n"], dtype=wp.vec3d, device=self.device)
+
+    def commit(self, x: np.ndarray) -> float:
+        """Update anchors, lagged normal forces and stick/slip from converged positions x.
+
+        Returns how much the friction state changed: the number of nodes that touched or
+        lifted off plus the largest change of a nodal tangential force relative to the
+        largest normal force (0 when nothing changed).
+        """
+        h = self._history
+        p = x[self.nodes_np]
+        d, n = self.collider.query(p)
+        k = self.k_np
+        touching = d < 0.0
+        fn = np.where(touching, -k * d, 0.0)
+        changed = 0.0
+        if self.friction > 0:
+            body = p - self.collider.offset
+            new = touching & (h["anchored"] == 0)
+            lifted = ~touching & (h["anchored"] == 1)
+            changed += float(np.count_nonzero(new) + np.count_nonzero(lifted))
+            h["anchor"][new] = body[new] - d[new, None] * n[new]
+            h["anchor_n"][new] = n[new]
+            h["anchored"][new] = 1
+            h["anchored"][lifted] = 0
+            u = body - h["anchor"]
+            ut = u - h["anchor_n"] * np.sum(u * h["anchor_n"], 1, keepdims=True)
+            m = np.linalg.norm(ut, axis=1)
+            ft_old = np.where(self.no_slip | (k * m <= self.friction * h["normal_force"]), k * m,
+                              self.friction * h["normal_force"])
+            cap = np.inf if self.no_slip else self.friction * fn
+            slip = touching & ~new & (k * m > cap)
+            if np.any(slip):
+                keep = (cap / (k[slip] * m[slip]))[:, None] if not self.no_slip else 1.0
+                h["anchor"][slip] += ut[slip] * (1.0 - keep)
+            ft_new = np.where(touching, np.minimum(k * m, cap), 0.0)
+            scale = max(float(fn.max(initial=0.0)), 1e-300)
+            changed += float(np.max(np.abs(ft_new - ft_old)[touching], initial=0.0) / scale)
+            h["status"] = np.where(touching, np.where(slip, SLIP, STICK), FREE).astype(np.int32)
+        else:
+            h["status"] = np.where(touching, SLIP, FREE).astype(np.int32)
+        old_fn = h["normal_force"]
+        if self.friction > 0 and not self.no_slip:
+            changed += float(np.max(np.abs(fn - old_fn), initial=0.0) / max(float(fn.max(initial=0.0)), 1e-300))
+        h["normal_force"] = fn
+        self._upload()
+        return changed
+
+    # ---- energy terms ---------------------------------------------------------------
+    def _inputs(self, x):
+        return [x, self.nodes, self.collider.params, self.k, self.cap, self.no_slip, self.anchored,
+                self.anchor, self.anchor_n]
+
+    def add_forces(self, x: wp.array, f: wp.array, energy: wp.array) -> None:
+        wp.launch(contact_forces_kernel, dim=len(self.nodes_np), inputs=self._inputs(x) + [energy, f],
+                  device=self.device)
+
+    def hessian_blocks(self, x: wp.array) -> tuple[np.ndarray, np.ndarray]:
+        size = float(np.sqrt(self.mesh.nodal_areas(x.numpy()).mean()))
+        hb = wp.zeros((len(self.nodes_np), 3, 3), dtype=f64, device=self.device)
+        wp.launch(contact_hessian_kernel, dim=len(self.nodes_np),
+                  inputs=self._inputs(x) + [f64(1e-7 * size), hb], device=self.device)
+        return hb.numpy(), self.nodes_np[:, None]
+
+    # ---- observables ------------------------------------------------------------------
+    def gaps(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distances (m) and normals of the contact nodes at positions x."""
+        return self.collider.query(x[self.nodes_np])
+
+    def nodal_forces(self, x: np.ndarray) -> np.ndarray:
+        """Force (N) the collider exerts on each contact node, normal and friction, (m, 3)."""
+        xw = wp.array(x, dtype=wp.vec3d, device=self.device)
+        f = wp.zeros(len(x), dtype=wp.vec3d, device=self.device)
+        e = wp.zeros(1, dtype=f64, device=self.device)
+        self.add_forces(xw, f, e)
+        return f.numpy()[self.nodes_np]
+
+    @property
+    def status(self) -> np.ndarray:
+        """Per contact node: 0 free, 1 stick, 2 slip (frictionless contact counts as slip)."""
+        return self._history["status"].copy()
