@@ -1,3 +1,3 @@
 """Scenes: short scripts that reproduce the seed papers.  Installed as ``warpballoon.scenes``."""
 
-SCENES = ["bubble_inflation", "spherical_balloon", "catheter_free_inflation"]
+SCENES = ["bubble_inflation", "spherical_balloon", "catheter_free_inflation", "balloon_between_plates"]

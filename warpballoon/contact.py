@@ -230,3 +230,15 @@ class ContactTerm:
     def status(self) -> np.ndarray:
         """Per contact node: 0 free, 1 stick, 2 slip (frictionless contact counts as slip)."""
         return self._history["status"].copy()
+
+
+def initial_penetration(model, state) -> None:
+    """Raise ValueError if a node of ``state`` already lies inside a collider of ``model``."""
+    model.set_load(state.load)
+    for t in model.contacts():
+        d, _ = t.gaps(state.x)
+        inside = np.flatnonzero(d < 0)
+        if len(inside):
+            i = int(t.nodes_np[inside[np.argmin(d[inside])]])
+            raise ValueError(f"{len(inside)} membrane node(s) start inside the {t.collider.name} collider "
+                             f"(deepest: node {i}, {-d.min():.3g} m inside); move the collider or the mesh")

@@ -31,10 +31,12 @@ class MaterialParams:
     n_terms: int
     mu: wp.array(dtype=wp.float64)
     alpha: wp.array(dtype=wp.float64)
+    tension_field: int
 
 
-def material_params(material: Material, device=None) -> MaterialParams:
+def material_params(material: Material, device=None, tension_field: bool = False) -> MaterialParams:
     p = MaterialParams()
+    p.tension_field = int(bool(tension_field))
     p.kind = int(material.kind)
     mu, alpha = material.ogden_terms()
     p.c10 = f64(getattr(material, "c10", 0.0))
@@ -44,6 +46,59 @@ def material_params(material: Material, device=None) -> MaterialParams:
     p.mu = wp.array(np.concatenate([mu, pad])[:MAX_OGDEN_TERMS], dtype=f64, device=device)
     p.alpha = wp.array(np.concatenate([alpha, pad + 1.0])[:MAX_OGDEN_TERMS], dtype=f64, device=device)
     return p
+
+
+@wp.func
+def principal_energy(c1: wp.float64, c2: wp.float64, m: MaterialParams):
+    """W and ∂W/∂c1 as functions of the squared principal stretches c1, c2."""
+    one = f64(1.0)
+    w = f64(0.0)
+    d1 = f64(0.0)
+    if m.kind == 0 or m.kind == 1:
+        w = m.c10 * (c1 + c2 + one / (c1 * c2) - f64(3.0))
+        d1 = m.c10 * (one - one / (c1 * c1 * c2))
+        if m.kind == 1:
+            w += m.c01 * (one / c1 + one / c2 + c1 * c2 - f64(3.0))
+            d1 += m.c01 * (c2 - one / (c1 * c1))
+    else:
+        for r in range(m.n_terms):
+            e = f64(0.5) * m.alpha[r]
+            p1 = wp.pow(c1, e)
+            p2 = wp.pow(c2, e)
+            w += m.mu[r] / m.alpha[r] * (p1 + p2 + one / (p1 * p2) - f64(3.0))
+            d1 += f64(0.5) * m.mu[r] * (p1 - one / (p1 * p2)) / c1
+    return w, d1
+
+
+@wp.func
+def tension_field(c: wp.mat22d, w: wp.float64, s: wp.mat22d, m: MaterialParams):
+    """Relaxed (wrinkling) energy: taut, wrinkled (uniaxial tension along the larger stretch)
+    or slack.
+
+    For an isotropic incompressible membrane the natural width in uniaxial tension is
+    λ2 = λ1^(−1/2), where the transverse tension vanishes, so the relaxed energy
+    W(c1, c1^(−1/2)) joins the taut one with a continuous gradient; below λ1 = 1 the
+    membrane is slack and carries nothing.
+    """
+    half = f64(0.5)
+    mean = half * (c[0, 0] + c[1, 1])
+    dq = wp.sqrt(wp.max(half * half * (c[0, 0] - c[1, 1]) * (c[0, 0] - c[1, 1]) + c[0, 1] * c[1, 0], f64(0.0)))
+    c1 = mean + dq
+    c2 = mean - dq
+    if c1 <= f64(1.0):
+        return f64(0.0), wp.mat22d()
+    if c2 * c2 * c1 >= f64(1.0):
+        return w, s
+    wu, d1 = principal_energy(c1, f64(1.0) / wp.sqrt(c1), m)
+    va = wp.vec2d(c[0, 1], c1 - c[0, 0])
+    vb = wp.vec2d(c1 - c[1, 1], c[0, 1])
+    v = va
+    if wp.length_sq(vb) > wp.length_sq(va):
+        v = vb
+    if wp.length_sq(v) == f64(0.0):
+        v = wp.vec2d(f64(1.0), f64(0.0))
+    n = wp.normalize(v)
+    return wu, d1 * wp.outer(n, n)
 
 
 @wp.func
@@ -94,6 +149,8 @@ def energy_and_stress(c: wp.mat22d, m: MaterialParams):
                 a = half * mu * (e - one) * wp.pow(mean, e - f64(2.0))
             b = half * (d1 + d2) - mean * a
             s += a * c + b * eye - half * mu * p3 * cinv
+    if m.tension_field == 1:
+        return tension_field(c, w, s, m)
     return w, s
 
 
@@ -210,6 +267,9 @@ def principal_stretches(mesh: Mesh, x: np.ndarray, dinv: np.ndarray) -> np.ndarr
 class MembraneTerm:
     """Hyperelastic membrane energy of a whole mesh.
 
+    ``tension_field=True`` replaces the law by its wrinkling relaxation (no compression:
+    see :func:`tension_field`).
+
     ``threads`` splits the triangles into that many chunks, each launched from its own
     Python thread into its own force buffer (Warp runs each CPU launch on one thread, and
     launches on separate data run in parallel).
@@ -217,7 +277,8 @@ class MembraneTerm:
 
     name = "membrane"
 
-    def __init__(self, mesh: Mesh, material: Material, thickness, device=None, threads: int = 1):
+    def __init__(self, mesh: Mesh, material: Material, thickness, device=None, threads: int = 1,
+                 tension_field: bool = False):
         check_mesh(mesh)
         h = np.broadcast_to(np.asarray(thickness, dtype=float), (mesh.n_triangles,))
         if not np.all(np.isfinite(h)) or np.any(h <= 0):
@@ -225,7 +286,8 @@ class MembraneTerm:
         self.mesh, self.material, self.device = mesh, material, device
         self.thickness = np.array(h)
         self.dinv_np, self.area0 = reference_frames(mesh)
-        self.params = material_params(material, device)
+        self.tension_field = bool(tension_field)
+        self.params = material_params(material, device, tension_field)
         self.threads = max(1, int(threads))
         chunks = np.array_split(np.arange(mesh.n_triangles), self.threads)
         self._chunks = []

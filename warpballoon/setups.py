@@ -16,23 +16,24 @@ from .model import BoundaryConditions, Model
 from .springs import SpringTerm
 
 
-def _elastic(m, material, thickness, model_kind, threads):
+def _elastic(m, material, thickness, model_kind, threads, tension_field=False):
     if model_kind == "membrane":
-        return MembraneTerm(m, material, thickness, threads=threads)
+        return MembraneTerm(m, material, thickness, threads=threads, tension_field=tension_field)
     if model_kind == "springs":
         return SpringTerm(m, material, thickness)
     raise ValueError(f"unknown model {model_kind!r}; choose 'membrane' or 'springs'")
 
 
 def sphere_model(radius: float, thickness: float, material: Material, n: int, octants: int = 1,
-                 model_kind: str = "membrane", threads: int = 1) -> Model:
+                 model_kind: str = "membrane", threads: int = 1, tension_field: bool = False) -> Model:
     """Spherical balloon; with ``octants`` < 8 the cut edges slide on symmetry planes."""
     m = meshes.sphere(radius, n, octants)
     bc = BoundaryConditions(m.n_nodes)
     for axis, name in enumerate(("symmetry_x", "symmetry_y", "symmetry_z")):
         if name in m.node_sets:
             bc.plane(m.node_sets[name], np.eye(3)[axis])
-    return Model(m, [_elastic(m, material, thickness, model_kind, threads)], bc, PressureTerm(m, "closed"))
+    return Model(m, [_elastic(m, material, thickness, model_kind, threads, tension_field)], bc,
+                 PressureTerm(m, "closed"))
 
 
 def clamped_disk_model(radius: float, thickness: float, material: Material, n_rings: int,

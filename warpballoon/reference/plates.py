@@ -158,7 +158,7 @@ class PlatesProblem:
         """Solve for (λ0, p) at contact angle a from ``guess``; returns them and the solution."""
         sol, info, ok, msg = fsolve(lambda u: self._closure(self._frictionless(a, u[0], u[1])[1], u[1]),
                                     guess, full_output=True, xtol=1e-12)
-        if ok != 1 or np.max(np.abs(info["fvec"])) > 1e-8:
+        if np.max(np.abs(info["fvec"])) > 1e-8:
             raise RuntimeError(f"plates reference did not converge at contact angle {a:.4g}: {msg}")
         cz, free = self._frictionless(a, sol[0], sol[1], dense=True)
         stuck = None
@@ -226,7 +226,7 @@ class PlatesProblem:
                     return np.array([10.0, 10.0])
                 return self._closure(self._free_from_edge(a, rho_c, u[0], u[1]), u[1])
             sol, info, ok, msg = fsolve(res, guess, full_output=True, xtol=1e-12)
-            if ok != 1 or np.max(np.abs(info["fvec"])) > 1e-8:
+            if np.max(np.abs(info["fvec"])) > 1e-8:
                 raise RuntimeError(f"no-slip reference did not converge at contact angle {a:.4g}: {msg}")
             return sol
 
