@@ -32,7 +32,7 @@ from tqdm import tqdm
 
 from warpballoon import observables as obs
 from warpballoon.colliders import Plane
-from warpballoon.contact import ContactTerm, initial_penetration
+from warpballoon.contact import ContactTerm
 from warpballoon.io import ObservablesCSV, RunRecorder, write_table
 from warpballoon.loads import GasLaw
 from warpballoon.materials import make_material
@@ -53,7 +53,7 @@ PARAMETERS = [
     Param("c10", 0.9e6, "Pa", "C10; E = 6 (C10 + C01) = 6 MPa"),
     Param("c01", 0.1e6, "Pa", "C01 (Mooney-Rivlin)"),
     Param("stretch", 3.0, "-", "stretch of the free balloon before contact"),
-    Param("n", 24, "-", "mesh resolution: divisions of an octant edge"),
+    Param("n", 40, "-", "mesh resolution: divisions of an octant edge"),
     Param("friction", (0.0,), "-", "Coulomb coefficient(s) mu; inf = no slip"),
     Param("gas", "isothermal", "-", "isothermal, adiabatic or constant (pressure)"),
     Param("gamma", 1.4, "-", "heat-capacity ratio of the adiabatic gas"),
@@ -176,7 +176,6 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
     contact.calibrate(st.x, p_s, allowed)
     model = Model(mesh, free_model.terms + [contact], free_model.bc, free_model.pressure)
     st.load = 0.0  # the load parameter is now the plate displacement
-    initial_penetration(model, st)
     gas = None if p["gas"] == "constant" else GasLaw(p["gas"], p["gamma"]).charge(p_s, st.volume)
     invariant0 = gas.invariant(p_s, st.volume) if gas else p_s
     csv_writer = ObservablesCSV(out / "observables.csv")
@@ -189,17 +188,18 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
         gap, nrm = contact.gaps(s.x)
         f = contact.nodal_forces(s.x)
         force = 4.0 * float(np.sum(f @ plate.normal))
-        area = 4.0 * obs.contact_area(mesh.triangles, s.x, gap, e)
+        radius = obs.axisymmetric_contact_radius(s.x, gap, e)
+        area = np.pi * radius ** 2
         pen = float(max(0.0, -gap.min()))
         wrinkled = obs.wrinkled_fraction(model, s)
         row = {"step": k, "plate_displacement_m": d, "plate_gap_m": 2.0 * (z_pole + p["plate_start_gap"] - d),
                "plate_force_N": force, "pressure_Pa": s.pressure, "volume_m3": 8.0 * s.volume,
-               "contact_radius_m": np.sqrt(area / np.pi), "contact_area_m2": area,
+               "contact_radius_m": radius, "contact_area_m2": area,
                "equator_radius_m": obs.equator_radius(model, s), "max_penetration_m": pen,
                "allowed_penetration_m": allowed, "gas_invariant_change": (gas.invariant(s.pressure, s.volume)
                                                                           if gas else s.pressure) / invariant0 - 1,
                "force_balance_error": force / (s.pressure * area) - 1.0 if area > 0 else None,
-               "stick_nodes": int(np.sum(contact.status == 1)), "slip_nodes": int(np.sum(contact.status == 2)),
+               "max_stick_drift_m": contact.stick_drift(s.x), "stick_nodes": int(np.sum(contact.status == 1)), "slip_nodes": int(np.sum(contact.status == 2)),
                "wrinkled_fraction": wrinkled, "iterations": s.iterations}
         if refs is not None:
             for kind in refs.curves:

@@ -8,8 +8,9 @@ with nodal stiffness kᵢ (N/m) chosen from an expected contact pressure so that
 penetration stays below a stated depth (:meth:`ContactTerm.calibrate`).
 
 Friction is incremental and history dependent, for quasi-static load stepping.  A node that
-touches the collider gets an anchor — the point of the collider's surface where it touched,
-fixed to the (moving) body — and a tangential elastic–slip energy of its tangential offset
+touches the collider gets an anchor — the point of the collider's surface where it touched
+(where its path since the last converged step crossed the surface), fixed to the (moving)
+body — and a tangential elastic–slip energy of its tangential offset
 u from the anchor (measured in the tangent plane at the anchor):
 
     E_t = ½ kᵢ |u|²                       while kᵢ |u| ≤ μ Fₙ  (stick)
@@ -113,9 +114,7 @@ class ContactTerm:
         m = len(self.nodes_np)
         self.k_np = np.broadcast_to(np.asarray(stiffness, float), (m,)).copy()
         self.k = wp.array(self.k_np, dtype=f64, device=device)
-        self._history = dict(anchored=np.zeros(m, np.int32), anchor=np.zeros((m, 3)),
-                             anchor_n=np.zeros((m, 3)), normal_force=np.zeros(m), status=np.zeros(m, np.int32))
-        self._upload()
+        self.set_history(None)
 
     # ---- parameters -------------------------------------------------------------
     def calibrate(self, x: np.ndarray, pressure: float, penetration: float) -> None:
@@ -138,7 +137,8 @@ class ContactTerm:
         if history is None:
             m = len(self.nodes_np)
             history = dict(anchored=np.zeros(m, np.int32), anchor=np.zeros((m, 3)), anchor_n=np.zeros((m, 3)),
-                           normal_force=np.zeros(m), status=np.zeros(m, np.int32))
+                           normal_force=np.zeros(m), status=np.zeros(m, np.int32),
+                           previous=np.full((m, 3), np.nan))
         self._history = {key: v.copy() for key, v in history.items()}
         self._upload()
 
@@ -170,19 +170,28 @@ class ContactTerm:
             new = touching & (h["anchored"] == 0)
             lifted = ~touching & (h["anchored"] == 1)
             changed += float(np.count_nonzero(new) + np.count_nonzero(lifted))
-            h["anchor"][new] = body[new] - d[new, None] * n[new]
-            h["anchor_n"][new] = n[new]
+            # anchor where the node crossed the surface since the last commit
+            prev = h["previous"]
+            touch = body.copy()
+            known = new & np.all(np.isfinite(prev), axis=1)
+            if known.any():
+                d_prev, _ = self.collider.query(prev[known] + self.collider.offset)
+                t = np.clip(d_prev / np.maximum(d_prev - d[known], 1e-300), 0.0, 1.0)[:, None]
+                touch[known] = prev[known] + t * (body[known] - prev[known])
+            d_touch, n_touch = self.collider.query(touch[new] + self.collider.offset)
+            h["anchor"][new] = touch[new] - d_touch[:, None] * n_touch
+            h["anchor_n"][new] = n_touch
             h["anchored"][new] = 1
             h["anchored"][lifted] = 0
             u = body - h["anchor"]
             ut = u - h["anchor_n"] * np.sum(u * h["anchor_n"], 1, keepdims=True)
             m = np.linalg.norm(ut, axis=1)
-            ft_old = np.where(self.no_slip | (k * m <= self.friction * h["normal_force"]), k * m,
-                              self.friction * h["normal_force"])
-            cap = np.inf if self.no_slip else self.friction * fn
+            cap_old = np.full_like(fn, np.inf) if self.no_slip else self.friction * h["normal_force"]
+            ft_old = np.minimum(k * m, cap_old)
+            cap = np.full_like(fn, np.inf) if self.no_slip else self.friction * fn
             slip = touching & ~new & (k * m > cap)
             if np.any(slip):
-                keep = (cap / (k[slip] * m[slip]))[:, None] if not self.no_slip else 1.0
+                keep = (cap[slip] / (k[slip] * m[slip]))[:, None]
                 h["anchor"][slip] += ut[slip] * (1.0 - keep)
             ft_new = np.where(touching, np.minimum(k * m, cap), 0.0)
             scale = max(float(fn.max(initial=0.0)), 1e-300)
@@ -190,6 +199,7 @@ class ContactTerm:
             h["status"] = np.where(touching, np.where(slip, SLIP, STICK), FREE).astype(np.int32)
         else:
             h["status"] = np.where(touching, SLIP, FREE).astype(np.int32)
+        h["previous"] = p - self.collider.offset
         old_fn = h["normal_force"]
         if self.friction > 0 and not self.no_slip:
             changed += float(np.max(np.abs(fn - old_fn), initial=0.0) / max(float(fn.max(initial=0.0)), 1e-300))
@@ -225,6 +235,17 @@ class ContactTerm:
         e = wp.zeros(1, dtype=f64, device=self.device)
         self.add_forces(xw, f, e)
         return f.numpy()[self.nodes_np]
+
+    def stick_drift(self, x: np.ndarray) -> float:
+        """Largest tangential distance (m) of a sticking node from its anchor."""
+        h = self._history
+        stick = h["status"] == STICK
+        if not stick.any():
+            return 0.0
+        u = x[self.nodes_np][stick] - self.collider.offset - h["anchor"][stick]
+        n = h["anchor_n"][stick]
+        ut = u - n * np.sum(u * n, 1, keepdims=True)
+        return float(np.linalg.norm(ut, axis=1).max())
 
     @property
     def status(self) -> np.ndarray:

@@ -66,54 +66,26 @@ def membrane_area(model: Model, state: State) -> float:
     return float(model.mesh.triangle_areas(state.x).sum())
 
 
-def contact_area(mesh_triangles: np.ndarray, x: np.ndarray, gap: np.ndarray, edges: np.ndarray) -> float:
-    """Area (m²) of the membrane in contact, with the contact edge located inside triangles.
+def axisymmetric_contact_radius(x: np.ndarray, gap: np.ndarray, edges: np.ndarray, band: float = 4.0) -> float:
+    """Radius (m) of an axisymmetric contact zone about the z axis, located between nodes.
 
-    Nodes with gap < 0 touch.  A membrane without bending leaves a rigid surface
-    tangentially, so near the edge the gap grows quadratically and ψ = √gap grows linearly
-    with distance: ψ is extrapolated from the free nodes next to the contact zone (least-
-    squares gradient over their free neighbours) onto the touching nodes, and each triangle
-    is cut along the zero line of the linear interpolant of ψ.
+    A membrane without bending leaves a rigid surface tangentially, so just outside the
+    contact edge the gap grows quadratically and √gap linearly with the radius ρ.  A
+    straight-line fit of √gap against ρ over the free nodes within ``band`` mean edge
+    lengths of the outermost touching node, extrapolated to √gap = 0, gives the edge.
+    Nodes with gap < 0 touch; returns 0 when none does.
     """
-    n = len(x)
     touching = gap < 0.0
-    psi = np.where(touching, -np.inf, np.sqrt(np.maximum(gap, 0.0)))
-    nbr = [[] for _ in range(n)]
-    for a, b in edges:
-        nbr[a].append(b)
-        nbr[b].append(a)
-    estimates = {}
-    for i in np.flatnonzero(~touching):
-        contact_nbrs = [j for j in nbr[i] if touching[j]]
-        free_nbrs = [j for j in nbr[i] if not touching[j]]
-        if not contact_nbrs or len(free_nbrs) < 2:
-            continue
-        dx = x[free_nbrs] - x[i]
-        g, *_ = np.linalg.lstsq(dx, psi[free_nbrs] - psi[i], rcond=None)
-        for j in contact_nbrs:
-            estimates.setdefault(j, []).append(psi[i] + g @ (x[j] - x[i]))
-    for j, vals in estimates.items():
-        psi[j] = min(float(np.mean(vals)), -1e-300)
-    t = mesh_triangles
-    a, b, c = x[t[:, 0]], x[t[:, 1]], x[t[:, 2]]
-    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    v = np.maximum(psi[t], -1e300)
-    neg = v < 0
-    k = neg.sum(1)
-    frac = np.where(k == 3, 1.0, 0.0)
-    for count in (1, 2):
-        sel = np.flatnonzero(k == count)
-        if not len(sel):
-            continue
-        vv, nn = v[sel], neg[sel]
-        # the odd one out: the single touching node (count 1) or the single free node (count 2)
-        odd = np.argmax(nn if count == 1 else ~nn, axis=1)
-        r = np.arange(len(sel))
-        vo = vv[r, odd]
-        others = np.stack([vv[r, (odd + 1) % 3], vv[r, (odd + 2) % 3]], 1)
-        corner = (vo / (vo - others[:, 0])) * (vo / (vo - others[:, 1]))
-        frac[sel] = corner if count == 1 else 1.0 - corner
-    return float(np.sum(area * frac))
+    if not touching.any():
+        return 0.0
+    rho = np.linalg.norm(x[:, :2], axis=1)
+    h = float(np.linalg.norm(x[edges[:, 0]] - x[edges[:, 1]], axis=1).mean())
+    r_max = float(rho[touching].max())
+    near = ~touching & (rho < r_max + band * h) & (np.abs(x[:, 2] - x[touching, 2].mean()) < band * h)
+    if near.sum() < 3:
+        return r_max
+    slope, intercept = np.polyfit(rho[near], np.sqrt(gap[near]), 1)
+    return float(-intercept / slope) if slope > 0 else r_max
 
 
 def directional_stretches(model: Model, state: State, directions: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..contact import initial_penetration
 from ..model import Model, State
 from .fire import fire_solve
 from .newton import newton_solve
@@ -41,10 +42,13 @@ def _solve(solver, model, state, control, load, tol, gas, max_lag, lag_tol):
     else:
         model.set_load(load)
         kw = {"gas": gas} if gas is not None else {"pressure": state.pressure}
-    new = state
-    for _ in range(max(1, max_lag)):
+    new, iterations = state, 0
+    for passes in range(1, max(1, max_lag) + 1):
         model.restore_history(new)
         new, ok = solver(model, new, tol=tol, **kw)
+        iterations += new.iterations
+        new.iterations = iterations
+        new.extra["friction_passes"] = passes
         if not ok:
             return new, False
         if not model.contacts() or model.commit(new) <= lag_tol:
@@ -86,6 +90,10 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
         raise ValueError(f"unknown solver {solver!r}; choose one of {sorted(SOLVERS)}")
     solve = SOLVERS[solver]
     tol = tol if tol is not None else (1e-8 if solver == "newton" else 1e-4)
+    if model.contacts():
+        initial_penetration(model, state)
+        state = state.copy()
+        model.commit(state)  # positions the friction history starts from
     history = [state]
     out = []
     for k, target in enumerate(np.asarray(loads, float)):

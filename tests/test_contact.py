@@ -1,0 +1,128 @@
+"""Contact and friction energy, tension-field law and gas law: gradients, history, errors."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warpballoon.colliders import Plane, WrinkledLumen
+from warpballoon.contact import ContactTerm, initial_penetration
+from warpballoon.loads import GasLaw
+from warpballoon.materials import MooneyRivlin, NeoHookean, make_material
+from warpballoon.membrane import MembraneTerm
+from warpballoon.mesh import Mesh, cylinder, disk
+from warpballoon.model import Model
+
+
+def _energy_forces(term, x):
+    f = wp.zeros(len(x), dtype=wp.vec3d)
+    e = wp.zeros(1, dtype=wp.float64)
+    term.add_forces(wp.array(x, dtype=wp.vec3d), f, e)
+    return float(e.numpy()[0]), f.numpy()
+
+
+def _fd_check(term, x, nodes, h):
+    _, f = _energy_forces(term, x)
+    worst = 0.0
+    for i in nodes:
+        for c in range(3):
+            xp, xm = x.copy(), x.copy()
+            xp[i, c] += h
+            xm[i, c] -= h
+            g = (_energy_forces(term, xp)[0] - _energy_forces(term, xm)[0]) / (2 * h)
+            worst = max(worst, abs(-g - f[i, c]) / max(np.abs(f).max(), 1e-300))
+    return worst
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.4, np.inf])
+def test_contact_forces_are_the_energy_gradient(rng, friction):
+    """Against a curved collider (the wrinkled lumen), in stick and in slip."""
+    m = cylinder(1.0e-3, 0.4e-3, 24, 3, "full")
+    lumen = WrinkledLumen(1.111e-3, 0.2e-3, 12)
+    x = m.vertices * 1.12 + rng.normal(scale=2e-5, size=m.vertices.shape)
+    term = ContactTerm(m, lumen, friction=friction, stiffness=50.0)
+    d, _ = lumen.query(x)
+    assert (d < 0).sum() > 5 and (d > 0).sum() > 5
+    term.commit(x)  # anchors where the nodes touch now
+    x2 = x + rng.normal(scale=3e-5, size=x.shape)
+    if friction > 0:
+        assert term.status.max() >= 1
+    err = _fd_check(term, x2, np.flatnonzero(d < 0)[:12], 1e-9)
+    assert err < 1e-6
+
+
+def test_friction_sticks_then_slips():
+    """One node pressed on a plane and dragged sideways: force k·u until μ Fn, then μ Fn."""
+    m = Mesh(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]), np.array([[0, 1, 2]]))
+    plane = Plane((0, 0, 0.0), (0, 0, 1.0), motion=None)
+    term = ContactTerm(m, plane, friction=0.5, stiffness=100.0, nodes=[0])
+    x = m.vertices.copy()
+    x[0, 2] = -0.01  # normal force 1 N
+    term.commit(x)
+    assert term.status[0] == 1
+    small = x.copy()
+    small[0, 0] = 0.002
+    ft = -_energy_forces(term, small)[1][0, 0]
+    assert ft == pytest.approx(100.0 * 0.002)
+    far = x.copy()
+    far[0, 0] = 0.05
+    ft = -_energy_forces(term, far)[1][0, 0]
+    assert ft == pytest.approx(0.5 * 1.0)
+    term.commit(far)
+    assert term.status[0] == 2
+    anchor = term.get_history()["anchor"][0]
+    assert anchor[0] == pytest.approx(0.05 - 0.5 / 100.0)
+
+
+@pytest.mark.parametrize("material", [NeoHookean(0.3e6), MooneyRivlin(0.9e6, 0.1e6),
+                                      make_material("ogden", mu=(0.291e6, 3.4e3, 2.01e-5, -1.15e4),
+                                                    alpha=(2.17, 9.06, 34.3, -5.4))])
+def test_tension_field_gradient_in_taut_wrinkled_and_slack_states(rng, material):
+    m = disk(0.01, 4, "full")
+    term = MembraneTerm(m, material, 1e-4, tension_field=True)
+    x = m.vertices.copy()
+    # stretch along x, squeeze along y: wrinkled triangles; plus random noise
+    x[:, 0] *= 1.6
+    x[:, 1] *= 0.55
+    x[:, 2] += rng.normal(scale=3e-4, size=len(x))
+    lam_small = np.linalg.norm(x[m.triangles[:, 1]] - x[m.triangles[:, 0]], axis=1)
+    del lam_small
+    err = _fd_check(term, x, range(0, len(x), 3), 1e-9)
+    assert err < 1e-6
+    # all compressed: slack, no energy and no force
+    e, f = _energy_forces(term, m.vertices * 0.8)
+    assert e == 0.0 and np.abs(f).max() == 0.0
+    # biaxial tension: the relaxed law is the plain one
+    plain = MembraneTerm(m, material, 1e-4)
+    xs = m.vertices * 1.3 + rng.normal(scale=1e-5, size=m.vertices.shape)
+    assert np.allclose(_energy_forces(term, xs)[1], _energy_forces(plain, xs)[1], rtol=0, atol=1e-12)
+
+
+def test_gas_law():
+    gas = GasLaw("adiabatic", 1.4)
+    with pytest.raises(ValueError, match="charge"):
+        gas.pressure(1.0)
+    gas.charge(1e5, 2e-3)
+    assert gas.pressure(1e-3) == pytest.approx(1e5 * 2 ** 1.4)
+    assert gas.volume_at(gas.pressure(1.3e-3)) == pytest.approx(1.3e-3)
+    h = 1e-3
+    fd = (gas.volume_at(1e5 + h) - gas.volume_at(1e5 - h)) / (2 * h)
+    assert gas.dvolume_dp(1e5) == pytest.approx(fd, rel=1e-8)
+    with pytest.raises(ValueError, match="gamma"):
+        GasLaw("adiabatic", 0.9)
+    with pytest.raises(ValueError, match="isothermal"):
+        GasLaw("polytropic")
+
+
+def test_contact_input_errors():
+    m = disk(0.01, 3, "full")
+    plane = Plane((0, 0, 0.001), (0, 0, -1.0))
+    with pytest.raises(ValueError, match=">= 0"):
+        ContactTerm(m, plane, friction=-0.1)
+    term = ContactTerm(m, plane)
+    with pytest.raises(ValueError, match="penetration must be positive"):
+        term.calibrate(m.vertices, 1e3, 0.0)
+    model = Model(m, [MembraneTerm(m, NeoHookean(1e5), 1e-4), term])
+    st = model.initial_state()
+    st.x[:, 2] = 0.002  # every node above the plate at z = 1 mm, i.e. inside it
+    with pytest.raises(ValueError, match="start inside the plane"):
+        initial_penetration(model, st)

@@ -1,0 +1,138 @@
+"""Seed 000 acceptance: the plates scene against its own ODE references (default resolution)."""
+
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warpballoon.scene import execute, resolve
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scenes"))
+import balloon_between_plates as plates  # noqa: E402
+
+FRICTIONS = (0.0, 0.1, 0.5, float("inf"))
+
+
+def _rows(path):
+    with open(path) as fh:
+        return [{k: (float(v) if v not in ("", None) else None) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+@pytest.fixture(scope="module")
+def friction_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plates")
+    execute(plates, ["friction=" + ",".join(map(str, FRICTIONS)), "steps=4", "vtu=false"], out, progress=False)
+    return out
+
+
+def _errors(rows, kind, keys=("plate_force_N", "contact_radius_m", "equator_radius_m", "pressure_Pa")):
+    out = []
+    for r in rows:
+        if r["plate_displacement_m"] < 0.01:
+            continue
+        out.append({k: r[k] / r[f"{kind}_{k}"] - 1 for k in keys})
+    return out
+
+
+def test_frictionless_matches_reference_and_force_balance(friction_sweep):
+    rows = _rows(friction_sweep / "mu_0" / "observables.csv")
+    errs = _errors(rows, "frictionless")
+    assert len(errs) >= 3
+    for e in errs:
+        assert max(abs(v) for v in e.values()) < 0.02, e
+    for r in rows[1:]:
+        assert r["max_penetration_m"] <= r["allowed_penetration_m"]
+        assert abs(r["gas_invariant_change"]) < 1e-3
+
+
+def test_no_slip_matches_reference_and_sticks(friction_sweep):
+    rows = _rows(friction_sweep / "mu_inf" / "observables.csv")
+    errs = _errors(rows, "no_slip")
+    assert len(errs) >= 3
+    for e in errs:
+        assert max(abs(v) for v in e.values()) < 0.03, e
+    for r in rows[1:]:
+        assert r["slip_nodes"] == 0 and r["stick_nodes"] > 0
+        assert r["max_stick_drift_m"] <= r["allowed_penetration_m"]
+
+
+def test_stick_slip_lies_between_frictionless_and_no_slip(friction_sweep):
+    """Checked where the contact zone spans several elements (d ≥ 1 cm): in the first
+    step the nodes touch during the step, and their anchors come from the path between
+    two converged states, so frictional and frictionless runs differ by less than that
+    approximation."""
+    runs = {mu: _rows(friction_sweep / f"mu_{mu:g}" / "observables.csv") for mu in FRICTIONS}
+    for k in range(1, len(runs[0.0])):
+        if runs[0.0][k]["plate_displacement_m"] < 0.01:
+            continue
+        lo, hi = runs[0.0][k]["plate_force_N"], runs[float("inf")][k]["plate_force_N"]
+        assert hi > lo
+        for mu in (0.1, 0.5):
+            f = runs[mu][k]["plate_force_N"]
+            assert lo - 1e-6 * hi <= f <= hi * (1 + 1e-6), (mu, k)
+
+
+def test_friction_creates_the_dividing_point(friction_sweep):
+    """Seed 000 Fig. 4: λα rises monotonically from the pole without friction; with friction
+    it falls inside the contact zone and rises outside, the minimum near the contact edge."""
+    d = "4.25cm"
+    free = _rows(friction_sweep / "mu_0" / f"profile_{d}.csv")
+    lam0 = np.array([r["stretch_meridional"] for r in free])
+    assert np.all(np.diff(lam0) > -2e-3)
+    rows = _rows(friction_sweep / "mu_0.5" / "observables.csv")
+    radius = rows[-1]["contact_radius_m"]
+    for mu in (0.5, float("inf")):
+        prof = _rows(friction_sweep / f"mu_{mu:g}" / f"profile_{d}.csv")
+        alpha = np.array([r["alpha_rad"] for r in prof])
+        lam = np.array([r["stretch_meridional"] for r in prof])
+        rho = np.array([r["rho_m"] for r in prof])
+        k = int(np.argmin(lam))
+        assert 2 < k < len(lam) - 3
+        assert lam[0] - lam[k] > 0.1 and lam[-1] - lam[k] > 0.1
+        # the dividing point is the contact edge (within two bins)
+        edge = alpha[np.argmin(np.abs(rho - radius))]
+        assert abs(alpha[k] - edge) < 2.5 * (alpha[1] - alpha[0])
+
+
+def test_neo_hookean_frictionless(tmp_path):
+    execute(plates, ["material=neo_hookean", "c10=1e6", "steps=4", "vtu=false", "profile_at=0.0425"], tmp_path,
+            progress=False)
+    errs = _errors(_rows(tmp_path / "observables.csv"), "frictionless")
+    assert len(errs) >= 3
+    for e in errs:
+        assert max(abs(v) for v in e.values()) < 0.02, e
+
+
+def test_adiabatic_gas_is_conserved(tmp_path):
+    execute(plates, ["gas=adiabatic", "steps=2", "n=16", "vtu=false", "reference=false", "profile_at=0.0425"],
+            tmp_path, progress=False)
+    rows = _rows(tmp_path / "observables.csv")
+    assert rows[-1]["pressure_Pa"] > rows[0]["pressure_Pa"]
+    assert max(abs(r["gas_invariant_change"]) for r in rows) < 1e-3
+
+
+def test_bad_input_and_failed_step(tmp_path, monkeypatch):
+    for bad, match in (("friction=-0.1", "friction"), ("plate_start_gap=-0.001", "inside the balloon"),
+                       ("plate_radius=3", "unknown")):
+        with pytest.raises(ValueError, match=match):
+            execute(plates, [bad], tmp_path / "bad", progress=False)
+    from warpballoon.solvers import loadstep
+
+    real = loadstep.SOLVERS["newton"]
+    calls = {"n": 0}
+
+    def failing(model, state, **kw):
+        calls["n"] += 1
+        new, ok = real(model, state, **kw)
+        return new, ok and "gas" not in kw or (ok and calls["n"] < 12)
+
+    monkeypatch.setitem(loadstep.SOLVERS, "newton", failing)
+    with pytest.raises(loadstep.StepFailed, match=r"step \d+"):
+        execute(plates, ["n=12", "steps=6", "vtu=false", "reference=false"], tmp_path / "fail", progress=False)
+    rows = _rows(tmp_path / "fail" / "observables.csv")
+    assert len(rows) >= 2
+    import json
+
+    assert json.loads((tmp_path / "fail" / "summary.json").read_text())["status"] == "failed"
