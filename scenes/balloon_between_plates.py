@@ -207,7 +207,7 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
                 for key in ("plate_force", "contact_radius", "equator_radius", "pressure"):
                     unit = {"plate_force": "N", "pressure": "Pa"}.get(key, "m")
                     row[f"{kind}_{key}_{unit}"] = ref[key] if ref else None
-        rec.step(row, s)
+        rec.step(row, s, {"contact_status": contact.status.astype(float), "contact_force_N": f})
         rows.append(row)
         for dp in profile_at:
             if abs(d - dp) < 1e-9:

@@ -36,7 +36,7 @@ def _errors(rows, kind, keys=("plate_force_N", "contact_radius_m", "equator_radi
     return out
 
 
-def test_frictionless_matches_reference_and_force_balance(friction_sweep):
+def test_frictionless_matches_reference(friction_sweep):
     rows = _rows(friction_sweep / "mu_0" / "observables.csv")
     errs = _errors(rows, "frictionless")
     assert len(errs) >= 3

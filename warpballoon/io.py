@@ -116,7 +116,8 @@ class RunRecorder:
         self.csv, self.model = csv_writer, model
         self.vtu = VTUSeries(vtu_folder, model.mesh.triangles) if vtu_folder is not None else None
 
-    def step(self, row: dict, state) -> None:
+    def step(self, row: dict, state, point_data: dict | None = None) -> None:
+        """Write ``row`` and, with a VTU folder, the frame plus any extra nodal fields."""
         from . import observables as obs
 
         self.csv.write(row)
@@ -124,7 +125,7 @@ class RunRecorder:
             lam = obs.stretches(self.model, state)
             sig = obs.cauchy_stresses(self.model, state)
             self.vtu.write(float(row.get("step", len(self.vtu.entries))), state.x,
-                           {"displacement_m": state.x - self.model.mesh.vertices},
+                           {"displacement_m": state.x - self.model.mesh.vertices, **(point_data or {})},
                            {"stretch_1": lam[:, 0], "stretch_2": lam[:, 1],
                             "thickness_m": obs.thickness(self.model, state),
                             "cauchy_stress_1_Pa": sig[:, 0], "cauchy_stress_2_Pa": sig[:, 1]})
