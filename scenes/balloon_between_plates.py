@@ -185,7 +185,7 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
 
     def on_step(k, s):
         d = float(s.load)
-        gap, nrm = contact.gaps(s.x)
+        gap, _ = contact.gaps(s.x)
         f = contact.nodal_forces(s.x)
         force = 4.0 * float(np.sum(f @ plate.normal))
         radius = obs.axisymmetric_contact_radius(s.x, gap, e)

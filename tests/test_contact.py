@@ -84,8 +84,6 @@ def test_tension_field_gradient_in_taut_wrinkled_and_slack_states(rng, material)
     x[:, 0] *= 1.6
     x[:, 1] *= 0.55
     x[:, 2] += rng.normal(scale=3e-4, size=len(x))
-    lam_small = np.linalg.norm(x[m.triangles[:, 1]] - x[m.triangles[:, 0]], axis=1)
-    del lam_small
     err = _fd_check(term, x, range(0, len(x), 3), 1e-9)
     assert err < 1e-6
     # all compressed: slack, no energy and no force

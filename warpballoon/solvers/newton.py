@@ -93,7 +93,8 @@ def newton_solve(model: Model, state: State, *, pressure: float | None = None,
             try:
                 if volume_control:
                     bc = sp.csc_matrix(b[:, None])
-                    corner = sp.csc_matrix([[slope(p)]]) if slope(p) != 0.0 else None
+                    g = slope(p)
+                    corner = sp.csc_matrix([[g]]) if g != 0.0 else None
                     m = sp.bmat([[a_s, -bc], [-bc.T, corner]], format="csc")
                     sol = spla.spsolve(m, np.append(fr, c))
                     dq, dp = sol[:-1], sol[-1]
