@@ -15,6 +15,9 @@ Membrane law: ``membrane_law=tension_field`` (default) relaxes the energy where 
 membrane would go into compression (wrinkling), ``plain`` keeps the plain hyperelastic
 law.  In this problem no element goes slack (the summary says how many wrinkle), so both
 give the same results — see the closing notes of issue 3 for the measured difference.
+``bending=true`` adds the discrete-shell hinge energy (off by default): with h = 0.3 mm
+its bending length √(D/T) is about 0.1 mm, far below the element size, so it changes
+the results by well under the discretisation error (tests/test_plates.py measures it).
 
 ``friction`` takes one coefficient or several (``0,0.1,0.3,0.5,inf``); with several, each
 runs into its own sub-folder and the meridian profiles of all are drawn on one figure
@@ -63,6 +66,7 @@ PARAMETERS = [
     Param("plate_start_gap", 0.0, "m", "gap between the plate and the pole before the squeeze"),
     Param("penetration", 0.01, "-", "allowed penetration as a fraction of the element size"),
     Param("membrane_law", "tension_field", "-", "tension_field (wrinkling relaxation) or plain"),
+    Param("bending", False, "-", "add the discrete-shell bending energy (plate stiffness of h)"),
     Param("preinflation_steps", 8, "-", "volume-control steps up to the stretch before contact"),
     Param("reference", True, "-", "compute the ODE references (frictionless, no-slip)"),
     Param("vtu", True, "-", "write the VTU time series"),
@@ -98,7 +102,7 @@ def preinflate(p: dict):
     """The free balloon at the stretch before contact, under volume control (octant model)."""
     mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
     model = sphere_model(p["radius"], p["thickness"], mat, p["n"], octants=1,
-                         tension_field=p["membrane_law"] == "tension_field")
+                         tension_field=p["membrane_law"] == "tension_field", bending=p["bending"])
     st = model.initial_state()
     v_end = st.volume * p["stretch"] ** 3
     loads = st.volume * np.linspace(1.0, p["stretch"], p["preinflation_steps"] + 1)[1:] ** 3

@@ -136,3 +136,15 @@ def test_bad_input_and_failed_step(tmp_path, monkeypatch):
     import json
 
     assert json.loads((tmp_path / "fail" / "summary.json").read_text())["status"] == "failed"
+
+
+def test_bending_barely_changes_the_thin_balloon(friction_sweep, tmp_path):
+    """With h = 0.3 mm the bending length √(D/T) ≈ 0.1 mm is far below the element size:
+    the hinge energy must change the frictionless squeeze by far less than the mesh error."""
+    execute(plates, ["bending=true", "steps=4", "vtu=false", "reference=false"], tmp_path, progress=False)
+    bent = _rows(tmp_path / "observables.csv")
+    plain = _rows(friction_sweep / "mu_0" / "observables.csv")
+    assert len(bent) == len(plain)
+    for b, r in zip(bent[1:], plain[1:]):
+        assert abs(b["plate_force_N"] / r["plate_force_N"] - 1) < 1e-4
+        assert abs(b["contact_radius_m"] / r["contact_radius_m"] - 1) < 2e-3

@@ -49,6 +49,27 @@ class Mesh:
         e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
         return np.unique(np.sort(e, axis=1), axis=0)
 
+    def hinges(self) -> tuple[np.ndarray, np.ndarray]:
+        """Edge–wing stencils for bending.
+
+        Returns ``interior`` (k, 4): [x1, x2, x3, x4] for each edge shared by two
+        triangles, with (x1, x2, x3) and (x2, x1, x4) the two triangles as wound; and
+        ``boundary`` (j, 3): [x1, x2, x3] for each edge of only one triangle (x1, x2, x3).
+        """
+        t = self.triangles
+        directed = np.concatenate([t[:, [0, 1, 2]], t[:, [1, 2, 0]], t[:, [2, 0, 1]]])
+        n = self.n_nodes
+        key = directed[:, 0].astype(np.int64) * n + directed[:, 1]
+        twin = directed[:, 1].astype(np.int64) * n + directed[:, 0]
+        order = np.argsort(key)
+        pos = np.searchsorted(key[order], twin)
+        pos = np.minimum(pos, len(key) - 1)
+        has_twin = key[order][pos] == twin
+        mate = order[pos]
+        first = has_twin & (directed[:, 0] < directed[:, 1])
+        interior = np.column_stack([directed[first], directed[mate[first], 2]])
+        return interior.astype(np.int32), directed[~has_twin].astype(np.int32)
+
     def triangle_areas(self, x: np.ndarray | None = None) -> np.ndarray:
         x = self.vertices if x is None else x
         a, b, c = (x[self.triangles[:, k]] for k in range(3))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import mesh as meshes
+from .bending import BendingTerm
 from .loads import PressureTerm
 from .materials import Material
 from .membrane import MembraneTerm
@@ -25,15 +26,24 @@ def _elastic(m, material, thickness, model_kind, threads, tension_field=False):
 
 
 def sphere_model(radius: float, thickness: float, material: Material, n: int, octants: int = 1,
-                 model_kind: str = "membrane", threads: int = 1, tension_field: bool = False) -> Model:
-    """Spherical balloon; with ``octants`` < 8 the cut edges slide on symmetry planes."""
+                 model_kind: str = "membrane", threads: int = 1, tension_field: bool = False,
+                 bending: bool = False) -> Model:
+    """Spherical balloon; with ``octants`` < 8 the cut edges slide on symmetry planes.
+
+    ``bending`` adds the discrete-shell hinge energy (:mod:`warpballoon.bending`), with
+    mirror hinges across the symmetry planes.
+    """
     m = meshes.sphere(radius, n, octants)
     bc = BoundaryConditions(m.n_nodes)
+    planes = []
     for axis, name in enumerate(("symmetry_x", "symmetry_y", "symmetry_z")):
         if name in m.node_sets:
             bc.plane(m.node_sets[name], np.eye(3)[axis])
-    return Model(m, [_elastic(m, material, thickness, model_kind, threads, tension_field)], bc,
-                 PressureTerm(m, "closed"))
+            planes.append((np.zeros(3), np.eye(3)[axis]))
+    terms = [_elastic(m, material, thickness, model_kind, threads, tension_field)]
+    if bending:
+        terms.append(BendingTerm(m, material, thickness, planes))
+    return Model(m, terms, bc, PressureTerm(m, "closed"))
 
 
 def clamped_disk_model(radius: float, thickness: float, material: Material, n_rings: int,
