@@ -182,3 +182,71 @@ class GasLaw:
     def invariant(self, pressure: float, volume: float) -> float:
         """p V^γ: constant along any run with this gas."""
         return float(pressure) * float(volume) ** self.gamma
+
+
+class ControlVolumeGas:
+    """Ideal gas with mass inflow: the uniform-pressure control-volume (airbag) model.
+
+    The gas has mass m (kg) and temperature T (K) in the volume V the membrane encloses,
+    p = m R T / V.  Gas enters at ``inflow_rate`` (kg/s; a number or a function of time
+    t in s) with stagnation temperature ``inflow_temperature``.  With
+    ``thermal="adiabatic"`` (the airbag model of Wang & Nefske) the walls exchange no
+    heat, so the internal energy U = m c_v T = p V / (γ − 1) obeys
+
+        dU/dt = c_p T_in ṁ − p dV/dt;
+
+    with ``"isothermal"`` the gas stays at T_in.  :meth:`advance` integrates one time
+    step given the volume at its end, with the trapezoidal rule for the p dV work (solved
+    in closed form for the new pressure), so a sealed adiabatic gas keeps p V^γ to
+    second order in the step.
+
+    ``volume_factor`` is the real volume over the model's (8 for an octant model):
+    masses and rates are those of the whole balloon.  Units: kg, K, Pa, m³, J/(kg K).
+    """
+
+    def __init__(self, inflow_rate=0.0, inflow_temperature: float = 293.15, thermal: str = "adiabatic",
+                 gamma: float = 1.4, gas_constant: float = 287.05, volume_factor: float = 1.0):
+        if thermal not in ("adiabatic", "isothermal"):
+            raise ValueError(f"thermal must be 'adiabatic' or 'isothermal', got {thermal!r}")
+        for name, v in (("inflow_temperature", inflow_temperature), ("gas_constant", gas_constant),
+                        ("volume_factor", volume_factor)):
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be positive, got {v}")
+        if not (np.isfinite(gamma) and gamma > 1.0):
+            raise ValueError(f"gamma must exceed 1, got {gamma}")
+        self.rate = inflow_rate if callable(inflow_rate) else (lambda t, r=float(inflow_rate): r)
+        self.inflow_temperature, self.thermal = float(inflow_temperature), thermal
+        self.gamma, self.gas_constant, self.volume_factor = float(gamma), float(gas_constant), float(volume_factor)
+        self.cp = self.gamma * self.gas_constant / (self.gamma - 1.0)
+        self.mass = self.temperature = self.volume = self.pressure = None
+        self.time = 0.0
+
+    def fill(self, pressure: float, model_volume: float, temperature: float | None = None) -> "ControlVolumeGas":
+        """Start from gas at ``pressure`` (Pa) in the model's volume (m³), at T (default T_in)."""
+        t = self.inflow_temperature if temperature is None else float(temperature)
+        if not (pressure > 0 and model_volume > 0 and t > 0):
+            raise ValueError(f"the gas needs positive p, V and T to start from, got p = {pressure} Pa, "
+                             f"V = {model_volume} m^3, T = {t} K")
+        self.volume = float(model_volume) * self.volume_factor
+        self.pressure, self.temperature = float(pressure), t
+        self.mass = self.pressure * self.volume / (self.gas_constant * t)
+        return self
+
+    def advance(self, dt: float, model_volume: float) -> float:
+        """Advance by dt (s) to the model volume at the end of the step; returns p (Pa)."""
+        if self.mass is None:
+            raise ValueError("fill the gas (ControlVolumeGas.fill(p, V)) before advancing it")
+        v1 = float(model_volume) * self.volume_factor
+        dm = 0.5 * (self.rate(self.time) + self.rate(self.time + dt)) * dt
+        if self.mass + dm <= 0:
+            raise ValueError(f"the outflow empties the gas at t = {self.time + dt:g} s")
+        m1 = self.mass + dm
+        if self.thermal == "isothermal":
+            p1 = m1 * self.gas_constant * self.inflow_temperature / v1
+        else:
+            g1, dv = self.gamma - 1.0, v1 - self.volume
+            p1 = (self.pressure * (self.volume / g1 - 0.5 * dv) + self.cp * self.inflow_temperature * dm) \
+                / (v1 / g1 + 0.5 * dv)
+        self.mass, self.volume, self.pressure, self.time = m1, v1, p1, self.time + dt
+        self.temperature = p1 * v1 / (m1 * self.gas_constant)
+        return p1

@@ -27,11 +27,12 @@ def _elastic(m, material, thickness, model_kind, threads, tension_field=False):
 
 def sphere_model(radius: float, thickness: float, material: Material, n: int, octants: int = 1,
                  model_kind: str = "membrane", threads: int = 1, tension_field: bool = False,
-                 bending: bool = False) -> Model:
+                 bending: bool = False, density: float = 1.0) -> Model:
     """Spherical balloon; with ``octants`` < 8 the cut edges slide on symmetry planes.
 
     ``bending`` adds the discrete-shell hinge energy (:mod:`warpballoon.bending`), with
-    mirror hinges across the symmetry planes.
+    mirror hinges across the symmetry planes.  ``density`` (kg/m³) sets the nodal masses
+    that explicit dynamics uses.
     """
     m = meshes.sphere(radius, n, octants)
     bc = BoundaryConditions(m.n_nodes)
@@ -43,7 +44,7 @@ def sphere_model(radius: float, thickness: float, material: Material, n: int, oc
     terms = [_elastic(m, material, thickness, model_kind, threads, tension_field)]
     if bending:
         terms.append(BendingTerm(m, material, thickness, planes))
-    return Model(m, terms, bc, PressureTerm(m, "closed"))
+    return Model(m, terms, bc, PressureTerm(m, "closed"), density=density)
 
 
 def clamped_disk_model(radius: float, thickness: float, material: Material, n_rings: int,

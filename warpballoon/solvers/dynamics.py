@@ -46,7 +46,10 @@ class VerletState:
     time: float = 0.0
 
 
-def verlet_init(model: Model, state: State) -> VerletState:
+def verlet_init(model: Model, state: State, gas=None) -> VerletState:
+    """First forces at ``state``; with ``gas`` the pressure starts at the gas's pressure."""
+    if gas is not None:
+        model.pressure.set_pressure(gas.pressure)
     inv_mass = wp.array(1.0 / np.maximum(model.nodal_mass, 1e-300), dtype=f64, device=model.device)
     s = VerletState(model.to_device(state.x), model.to_device(state.v),
                     wp.zeros(model.n_nodes, dtype=wp.vec3d, device=model.device),
@@ -55,11 +58,17 @@ def verlet_init(model: Model, state: State) -> VerletState:
     return s
 
 
-def verlet_step(model: Model, s: VerletState, dt: float, damping: float = 0.0) -> VerletState:
-    """Advance by dt (s); ``damping`` c in 1/s.  Positions and velocities stay on the device."""
+def verlet_step(model: Model, s: VerletState, dt: float, damping: float = 0.0, gas=None) -> VerletState:
+    """Advance by dt (s); ``damping`` c in 1/s.  Positions and velocities stay on the device.
+
+    ``gas`` (a filled :class:`~warpballoon.loads.ControlVolumeGas`) sets the pressure
+    from the volume after the drift, so the forces of the step see the gas's pressure.
+    """
     n = model.n_nodes
     wp.launch(half_kick_drift_kernel, dim=n, inputs=[s.x, s.v, s.f, s.inv_mass, f64(damping), f64(dt)],
               device=model.device)
+    if gas is not None:
+        model.pressure.set_pressure(gas.advance(dt, model.pressure.volume(s.x)))
     model.forces_into(s.x, s.f, s.e)
     wp.launch(half_kick_kernel, dim=n, inputs=[s.v, s.f, s.inv_mass, f64(damping), f64(dt)], device=model.device)
     s.time += dt
