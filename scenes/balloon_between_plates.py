@@ -19,6 +19,17 @@ give the same results — see the closing notes of issue 3 for the measured diff
 its bending length √(D/T) is about 0.1 mm, far below the element size, so it changes
 the results by well under the discretisation error (tests/test_plates.py measures it).
 
+Resolution: n = 40 divisions of an octant edge, graded towards the pole
+(``pole_grading=0.4``: elements 0.6× as large at the pole, 1.4× at the equator), and a
+contact penalty stiff enough for 0.2 % of the mean element size.  The contact patch is
+then about 7 elements across in radius at 1 cm plate displacement, and the penalty's
+boundary layer at the patch edge (width √(T δ / 2p), δ the allowed penetration: about 0.7 mm) is well inside an
+element; with a uniform mesh and 1 % penetration the located edge is biased outwards by
+up to half a percent of the radius, and the force balance misses 1 % at some steps.
+
+The contact area is the patch where the contact traction exceeds half the gas pressure
+(:func:`warpballoon.observables.contact_patch_area`), the contact radius √(A/π).
+
 ``friction`` takes one coefficient or several (``0,0.1,0.3,0.5,inf``); with several, each
 runs into its own sub-folder and the meridian profiles of all are drawn on one figure
 (seed 000 Figs. 4 and 5).
@@ -57,6 +68,7 @@ PARAMETERS = [
     Param("c01", 0.1e6, "Pa", "C01 (Mooney-Rivlin)"),
     Param("stretch", 3.0, "-", "stretch of the free balloon before contact"),
     Param("n", 40, "-", "mesh resolution: divisions of an octant edge"),
+    Param("pole_grading", 0.4, "-", "mesh grading towards the pole, 0 (uniform) to <1"),
     Param("friction", (0.0,), "-", "Coulomb coefficient(s) mu; inf = no slip"),
     Param("gas", "isothermal", "-", "isothermal, adiabatic or constant (pressure)"),
     Param("gamma", 1.4, "-", "heat-capacity ratio of the adiabatic gas"),
@@ -64,7 +76,7 @@ PARAMETERS = [
     Param("steps", 17, "-", "uniform displacement steps (0.63, 2.13 and 4.25 cm are added)"),
     Param("profile_at", (0.0063, 0.0213, 0.0425), "m", "plate displacements with meridian profiles"),
     Param("plate_start_gap", 0.0, "m", "gap between the plate and the pole before the squeeze"),
-    Param("penetration", 0.01, "-", "allowed penetration as a fraction of the element size"),
+    Param("penetration", 0.002, "-", "allowed penetration as a fraction of the element size"),
     Param("membrane_law", "tension_field", "-", "tension_field (wrinkling relaxation) or plain"),
     Param("bending", False, "-", "add the discrete-shell bending energy (plate stiffness of h)"),
     Param("preinflation_steps", 8, "-", "volume-control steps up to the stretch before contact"),
@@ -102,7 +114,8 @@ def preinflate(p: dict):
     """The free balloon at the stretch before contact, under volume control (octant model)."""
     mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
     model = sphere_model(p["radius"], p["thickness"], mat, p["n"], octants=1,
-                         tension_field=p["membrane_law"] == "tension_field", bending=p["bending"])
+                         tension_field=p["membrane_law"] == "tension_field", bending=p["bending"],
+                         pole_grading=p["pole_grading"])
     st = model.initial_state()
     v_end = st.volume * p["stretch"] ** 3
     loads = st.volume * np.linspace(1.0, p["stretch"], p["preinflation_steps"] + 1)[1:] ** 3
@@ -129,11 +142,10 @@ def meridian_profile(model: Model, state, r0: float, n_bins: int = 36) -> dict:
     cols = {"alpha_rad": mid, "stretch_meridional": [], "stretch_hoop": [], "rho_m": []}
     for lo, hi in zip(edges[:-1], edges[1:]):
         sel_t = (alpha_t >= lo) & (alpha_t < hi)
-        sel_n = (alpha_n >= lo) & (alpha_n < hi)
         cols["stretch_meridional"].append(lam_a[sel_t].mean() if sel_t.any() else np.nan)
         cols["stretch_hoop"].append(lam_b[sel_t].mean() if sel_t.any() else np.nan)
-        cols["rho_m"].append(np.interp(0.5 * (lo + hi), alpha_n[sel_n], rho_n[sel_n])
-                             if sel_n.sum() > 1 else (rho_n[sel_n].mean() if sel_n.any() else np.nan))
+    order = np.argsort(alpha_n, kind="stable")
+    cols["rho_m"] = np.interp(mid, alpha_n[order], rho_n[order])
     return {k: np.asarray(v, float) for k, v in cols.items()}
 
 
@@ -192,8 +204,9 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
         gap, _ = contact.gaps(s.x)
         f = contact.nodal_forces(s.x)
         force = 4.0 * float(np.sum(f @ plate.normal))
-        radius = obs.axisymmetric_contact_radius(s.x, gap, e)
-        area = np.pi * radius ** 2
+        traction = obs.nodal_traction(mesh, s.x, contact.nodes_np, f @ plate.normal)
+        area = 4.0 * obs.contact_patch_area(mesh, s.x, traction, 0.5 * s.pressure)
+        radius = float(np.sqrt(area / np.pi))
         pen = float(max(0.0, -gap.min()))
         wrinkled = obs.wrinkled_fraction(model, s)
         row = {"step": k, "plate_displacement_m": d, "plate_gap_m": 2.0 * (z_pole + p["plate_start_gap"] - d),
@@ -211,7 +224,8 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
                 for key in ("plate_force", "contact_radius", "equator_radius", "pressure"):
                     unit = {"plate_force": "N", "pressure": "Pa"}.get(key, "m")
                     row[f"{kind}_{key}_{unit}"] = ref[key] if ref else None
-        rec.step(row, s, {"contact_status": contact.status.astype(float), "contact_force_N": f})
+        rec.step(row, s, {"contact_status": contact.status.astype(float), "contact_force_N": f,
+                          "contact_traction_Pa": traction})
         rows.append(row)
         for dp in profile_at:
             if abs(d - dp) < 1e-9:

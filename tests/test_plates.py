@@ -45,6 +45,16 @@ def test_frictionless_matches_reference(friction_sweep):
     for r in rows[1:]:
         assert r["max_penetration_m"] <= r["allowed_penetration_m"]
         assert abs(r["gas_invariant_change"]) < 1e-3
+    _assert_force_balance(rows)
+
+
+def _assert_force_balance(rows):
+    """plate force = pressure × contact area (the traction half-height patch) at every
+    step from 0.5 cm on, where the patch is at least 4 elements across in radius."""
+    checked = [r for r in rows if r["plate_displacement_m"] >= 0.005]
+    assert len(checked) >= 3
+    for r in checked:
+        assert abs(r["force_balance_error"]) < 0.01, r
 
 
 def test_no_slip_matches_reference_and_sticks(friction_sweep):
@@ -99,10 +109,12 @@ def test_friction_creates_the_dividing_point(friction_sweep):
 def test_neo_hookean_frictionless(tmp_path):
     execute(plates, ["material=neo_hookean", "c10=1e6", "steps=4", "vtu=false", "profile_at=0.0425"], tmp_path,
             progress=False)
-    errs = _errors(_rows(tmp_path / "observables.csv"), "frictionless")
+    rows = _rows(tmp_path / "observables.csv")
+    errs = _errors(rows, "frictionless")
     assert len(errs) >= 3
     for e in errs:
         assert max(abs(v) for v in e.values()) < 0.02, e
+    _assert_force_balance(rows)
 
 
 def test_adiabatic_gas_is_conserved(tmp_path):

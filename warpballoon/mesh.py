@@ -137,7 +137,7 @@ def _snap_to_planes(x: np.ndarray, scale: float) -> np.ndarray:
     return x
 
 
-def sphere(radius: float, n: int, octants: int = 8) -> Mesh:
+def sphere(radius: float, n: int, octants: int = 8, pole_grading: float = 0.0) -> Mesh:
     """Sphere, or the part of it in the first ``octants`` octants (1, 2, 4 or 8).
 
     Each octant is one face of an octahedron, subdivided ``n`` times along each edge and
@@ -145,6 +145,10 @@ def sphere(radius: float, n: int, octants: int = 8) -> Mesh:
     great-circle edges.  Node sets name the nodes on the symmetry planes
     (``symmetry_x`` is the plane x = 0, and so on) that a partial sphere has.
     1 octant: x, y, z >= 0; 2: z >= 0, y >= 0; 4: z >= 0.
+
+    ``pole_grading`` c (0 ≤ c < 1) moves nodes towards the poles along their meridians,
+    θ → θ − (c/2) sin 2θ: elements at the poles shrink by 1 − c and those at the equator
+    grow by 1 + c, for contact at the poles (plates) at the same node count.
     """
     if octants not in (1, 2, 4, 8):
         raise ValueError(f"octants must be 1, 2, 4 or 8, got {octants}")
@@ -152,6 +156,8 @@ def sphere(radius: float, n: int, octants: int = 8) -> Mesh:
         raise ValueError(f"sphere subdivision n must be >= 1, got {n}")
     if radius <= 0:
         raise ValueError(f"sphere radius must be positive, got {radius}")
+    if not 0.0 <= pole_grading < 1.0:
+        raise ValueError(f"pole_grading must be in [0, 1), got {pole_grading}")
     signs = [(sx, sy, sz) for sz in (1, -1) for sy in (1, -1) for sx in (1, -1)]
     keep = {1: signs[:1], 2: [s for s in signs if s[2] > 0 and s[1] > 0],
             4: [s for s in signs if s[2] > 0], 8: signs}[octants]
@@ -174,6 +180,12 @@ def sphere(radius: float, n: int, octants: int = 8) -> Mesh:
         tris.append(tri + sum(len(v) for v in verts))
         verts.append(unit * s)
     x, t = _merge(np.concatenate(verts), np.concatenate(tris), 1.0)
+    if pole_grading > 0:
+        theta = np.arccos(np.clip(x[:, 2], -1.0, 1.0))
+        graded = theta - 0.5 * pole_grading * np.sin(2.0 * theta)
+        rho = np.linalg.norm(x[:, :2], axis=1)
+        scale = np.where(rho > 0, np.sin(graded) / np.where(rho > 0, rho, 1.0), 0.0)
+        x = np.column_stack([x[:, 0] * scale, x[:, 1] * scale, np.cos(graded)])
     x = _snap_to_planes(x, 1.0) * radius
     sets = {}
     if octants in (1, 2):

@@ -66,26 +66,50 @@ def membrane_area(model: Model, state: State) -> float:
     return float(model.mesh.triangle_areas(state.x).sum())
 
 
-def axisymmetric_contact_radius(x: np.ndarray, gap: np.ndarray, edges: np.ndarray, band: float = 4.0) -> float:
-    """Radius (m) of an axisymmetric contact zone about the z axis, located between nodes.
+def level_set_area(x: np.ndarray, triangles: np.ndarray, phi: np.ndarray) -> float:
+    """Area (m²) of the part of the surface where the nodal field ``phi``, interpolated
+    linearly over each triangle, is positive (sub-triangle accuracy)."""
+    a = 0.5 * np.linalg.norm(np.cross(x[triangles[:, 1]] - x[triangles[:, 0]],
+                                      x[triangles[:, 2]] - x[triangles[:, 0]]), axis=1)
+    f = phi[triangles]
+    pos = f > 0
+    count = pos.sum(1)
+    out = np.where(count == 3, a, 0.0)
+    for lone, share in ((1, lambda t: t), (2, lambda t: 1.0 - t)):
+        sel = count == lone
+        if not sel.any():
+            continue
+        fs = f[sel]
+        # the vertex alone on its side, and the fractions of its two edges on that side
+        k = np.argmax(pos[sel] if lone == 1 else ~pos[sel], axis=1)
+        rows = np.arange(len(fs))
+        fk, fj, fl = fs[rows, k], fs[rows, (k + 1) % 3], fs[rows, (k + 2) % 3]
+        corner = (fk / (fk - fj)) * (fk / (fk - fl))
+        out[np.flatnonzero(sel)] = a[sel] * share(corner)
+    return float(out.sum())
 
-    A membrane without bending leaves a rigid surface tangentially, so just outside the
-    contact edge the gap grows quadratically and √gap linearly with the radius ρ.  A
-    straight-line fit of √gap against ρ over the free nodes within ``band`` mean edge
-    lengths of the outermost touching node, extrapolated to √gap = 0, gives the edge.
-    Nodes with gap < 0 touch; returns 0 when none does.
+
+def nodal_traction(mesh, x: np.ndarray, nodes: np.ndarray, normal_force: np.ndarray) -> np.ndarray:
+    """Contact traction (Pa) per mesh node: a node's normal contact force over its lumped
+    current area; zero for nodes that are not contact nodes."""
+    t = np.zeros(mesh.n_nodes)
+    t[nodes] = normal_force / mesh.nodal_areas(x)[nodes]
+    return t
+
+
+def contact_patch_area(mesh, x: np.ndarray, traction: np.ndarray, threshold: float) -> float:
+    """Area (m²) over which the contact traction exceeds ``threshold`` (Pa).
+
+    Used with half the gas pressure for a flat frictionless contact, where the traction is
+    the gas pressure inside the patch and zero outside: the half-height of that step is
+    the patch edge, like a pressure-sensitive film read at half scale.  The lumped nodal
+    traction smears the step over about one element, so the edge is located to a fraction
+    of an element (an offset of up to h/12 either way for a straight edge, depending on
+    where it falls between nodes).  Unlike the edge of the touching nodes or the zero of
+    the gap, which a membrane leaving the surface tangentially makes ill-conditioned,
+    this level set crosses the smeared step at its steepest.
     """
-    touching = gap < 0.0
-    if not touching.any():
-        return 0.0
-    rho = np.linalg.norm(x[:, :2], axis=1)
-    h = float(np.linalg.norm(x[edges[:, 0]] - x[edges[:, 1]], axis=1).mean())
-    r_max = float(rho[touching].max())
-    near = ~touching & (rho < r_max + band * h) & (np.abs(x[:, 2] - x[touching, 2].mean()) < band * h)
-    if near.sum() < 3:
-        return r_max
-    slope, intercept = np.polyfit(rho[near], np.sqrt(gap[near]), 1)
-    return float(-intercept / slope) if slope > 0 else r_max
+    return level_set_area(x, mesh.triangles, traction - threshold)
 
 
 def directional_stretches(model: Model, state: State, directions: np.ndarray) -> np.ndarray:

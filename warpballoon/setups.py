@@ -27,14 +27,15 @@ def _elastic(m, material, thickness, model_kind, threads, tension_field=False):
 
 def sphere_model(radius: float, thickness: float, material: Material, n: int, octants: int = 1,
                  model_kind: str = "membrane", threads: int = 1, tension_field: bool = False,
-                 bending: bool = False, density: float = 1.0) -> Model:
+                 bending: bool = False, density: float = 1.0, pole_grading: float = 0.0) -> Model:
     """Spherical balloon; with ``octants`` < 8 the cut edges slide on symmetry planes.
 
     ``bending`` adds the discrete-shell hinge energy (:mod:`warpballoon.bending`), with
     mirror hinges across the symmetry planes.  ``density`` (kg/m³) sets the nodal masses
-    that explicit dynamics uses.
+    that explicit dynamics uses; ``pole_grading`` refines the mesh at the poles
+    (:func:`warpballoon.mesh.sphere`).
     """
-    m = meshes.sphere(radius, n, octants)
+    m = meshes.sphere(radius, n, octants, pole_grading)
     bc = BoundaryConditions(m.n_nodes)
     planes = []
     for axis, name in enumerate(("symmetry_x", "symmetry_y", "symmetry_z")):
