@@ -126,3 +126,26 @@ def directional_stretches(model: Model, state: State, directions: np.ndarray) ->
     ds = np.stack([x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]]], axis=2)
     f = ds @ _membrane(model).dinv_np
     return np.linalg.norm(np.einsum("mij,mj->mi", f, local), axis=1)
+
+
+def cross_section_perimeter(x: np.ndarray, ring: np.ndarray, axis: int = 2) -> float:
+    """Length (m) of the polyline through the ``ring`` nodes of one cross-section, taken in
+    the order of their polar angle about the coordinate axis ``axis`` (open arc of a
+    partial model: multiply by the symmetry factor)."""
+    plane = [a for a in range(3) if a != axis]
+    p = x[np.asarray(ring)][:, plane]
+    order = np.argsort(np.arctan2(p[:, 1], p[:, 0]), kind="stable")
+    return float(np.sum(np.linalg.norm(np.diff(p[order], axis=0), axis=1)))
+
+
+def conformal_contact_factor(contact_area: float, balloon_area: float) -> float:
+    """Seed 001 eq. 12: CCF = 1 − (BA − CA)/BA, the share of the balloon surface in contact."""
+    return 1.0 - (balloon_area - contact_area) / balloon_area
+
+
+def balloon_adaption_factor(perimeter: float, min_contact_radius: float | None) -> float | None:
+    """Seed 001 eq. 13: BAF = perimeter / (2π R_min), R_min the radius of the innermost
+    contact point (Appendix 4); None (undefined) before any contact."""
+    if min_contact_radius is None or not np.isfinite(min_contact_radius):
+        return None
+    return perimeter / (2.0 * np.pi * min_contact_radius)

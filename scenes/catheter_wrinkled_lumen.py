@@ -1,0 +1,285 @@
+"""Seed 001: a PDMS balloon catheter inflated in a wrinkled, urethra-like lumen.
+
+Geometry (seed 001 Appendix 1): the lumen is the polar curve
+r(s) = meanR + aspectR·cos(wrinkles·s), meanR = 1.111 mm, extruded along the axis.  The
+paper does not give aspectR; the default 0.1 mm (wrinkle depth 0.2 mm peak to valley,
+18 % of the mean radius) gives star-shaped folds with valley radii of curvature below the
+250 µm dense-layer thickness for 8–16 wrinkles, the regime in which the paper had to give
+up parallel interface curves (its section 2.2.2).  The balloon is a cylinder of radius
+meanR − aspectR − distance (eqs. 23–24), distance 1 µm, 4-term Ogden PDMS (Table 1).
+
+Model: a quarter of the cross-section with symmetry planes x = 0 and y = 0, one element
+long with both ends on symmetry planes z = const (the axial ends held by symmetry: plane
+strain, axial stretch 1).  The membrane is the balloon's mid-surface, so "outer balloon
+surface" is that surface.  Frictionless contact (as in the paper) with the rigid lumen
+(``tissue=rigid``, default).
+
+Pressure ramp: ``fine_step`` (10 Pa) steps up to ``fine_until`` (2 kPa), where the balloon is
+compliant, then steps growing by ``growth`` per step to ``max_pressure`` (15 kPa); each
+step converged by Newton with cutbacks.  The free inflation of the same balloon runs on
+the same schedule (``free_inflation.csv``) against the cylinder reference.
+
+Observables per step (``observables.csv``): CCF (eq. 12) with the contact area taken as the
+sub-triangle area where the gap is negative; BAF (eq. 13, Appendix 4) as the perimeter
+of the mid cross-section over the circle through the innermost contact point (empty
+before contact); areas and perimeters are those of the whole circumference, per
+modelled segment length.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from warpballoon import observables as obs
+from warpballoon.colliders import WrinkledLumen
+from warpballoon.contact import ContactTerm
+from warpballoon.io import ObservablesCSV, RunRecorder, write_table
+from warpballoon.materials import Ogden
+from warpballoon.model import Model
+from warpballoon.plots import plot_curves
+from warpballoon.reference import cylinder_pressure
+from warpballoon.scene import Param, script_main
+from warpballoon.setups import tube_model
+from warpballoon.solvers.loadstep import continuation
+
+NAME = "catheter_wrinkled_lumen"
+DESCRIPTION = "PDMS balloon catheter inflated 0-15 kPa in a wrinkled lumen: CCF, BAF (seed 001)"
+QUARTER = 4.0
+PARAMETERS = [
+    Param("mean_radius", 1.111e-3, "m", "mean inner lumen radius meanR"),
+    Param("aspect", 0.1e-3, "m", "wrinkle amplitude aspectR (not given in the paper)"),
+    Param("wrinkles", 12, "-", "number of wrinkles over 360° (multiple of 4 for the quarter model)"),
+    Param("distance", 1e-6, "m", "initial gap between balloon and wrinkle tips"),
+    Param("thickness", 0.5e-6, "m", "balloon wall thickness BTh"),
+    Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r (seed 001 Table 1)"),
+    Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r"),
+    Param("n_theta", 96, "-", "elements around the quarter circumference"),
+    Param("max_pressure", 15e3, "Pa", "final pressure"),
+    Param("fine_step", 10.0, "Pa", "pressure step in the compliant range"),
+    Param("fine_until", 2e3, "Pa", "end of the compliant range"),
+    Param("growth", 1.1, "-", "step growth factor above fine_until"),
+    Param("penetration", 0.01, "-", "allowed penetration as a fraction of the element size"),
+    Param("render_at", (100.0, 300.0, 500.0, 700.0), "Pa", "pressures of the cross-section renders"),
+    Param("free_inflation", True, "-", "also run the free inflation of the same balloon"),
+    Param("vtu", False, "-", "write the VTU time series"),
+]
+
+
+def check(p: dict) -> None:
+    for key in ("mean_radius", "distance", "thickness", "max_pressure", "fine_step", "penetration"):
+        if not p[key] > 0:
+            raise ValueError(f"{key} must be positive, got {p[key]}")
+    if not 0 <= p["aspect"] < p["mean_radius"] - p["distance"]:
+        raise ValueError(f"aspect must lie in [0, mean_radius - distance), got {p['aspect']} m")
+    if p["wrinkles"] < 4 or p["wrinkles"] % 4:
+        raise ValueError(f"wrinkles must be a positive multiple of 4 for the quarter model, got {p['wrinkles']}")
+    if p["n_theta"] < 8 or p["growth"] <= 1.0:
+        raise ValueError("n_theta must be >= 8 and growth > 1")
+    Ogden(p["mu"], p["alpha"])
+
+
+def schedule(p: dict) -> np.ndarray:
+    fine = np.arange(p["fine_step"], min(p["fine_until"], p["max_pressure"]) + 1e-9, p["fine_step"])
+    coarse, v = [], fine[-1] if len(fine) else p["fine_step"]
+    while v * p["growth"] < p["max_pressure"]:
+        v *= p["growth"]
+        coarse.append(v)
+    return np.unique(np.round(np.concatenate([fine, coarse, [p["max_pressure"]]]), 9))
+
+
+def balloon_radius(p: dict) -> float:
+    return p["mean_radius"] - p["aspect"] - p["distance"]
+
+
+def build(p: dict):
+    """The quarter balloon model (free) and the same model in contact with the lumen."""
+    mat = Ogden(p["mu"], p["alpha"])
+    r0 = balloon_radius(p)
+    length = 0.5 * np.sqrt(3.0) * 0.5 * np.pi * r0 / p["n_theta"]  # near-equilateral elements
+    free = tube_model(r0, p["thickness"], mat, length, p["n_theta"], 1)
+    lumen = WrinkledLumen(p["mean_radius"], p["aspect"], p["wrinkles"])
+    contact = ContactTerm(free.mesh, lumen, friction=0.0)
+    x = free.mesh.vertices
+    e = free.mesh.edges()
+    h_e = float(np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1).mean())
+    allowed = p["penetration"] * h_e
+    contact.calibrate(x, p["max_pressure"], allowed)
+    model = Model(free.mesh, free.terms + [contact], free.bc, free.pressure)
+    return mat, free, model, contact, lumen, allowed
+
+
+def measure(model: Model, contact: ContactTerm, state, ring: np.ndarray) -> dict:
+    """CCF, BAF and the quantities they are made of, for the whole circumference."""
+    x = state.x
+    gap, _ = contact.gaps(x)
+    nodal_gap = np.full(model.n_nodes, np.inf)
+    nodal_gap[contact.nodes_np] = gap
+    balloon_area = QUARTER * obs.membrane_area(model, state)
+    contact_area = QUARTER * obs.level_set_area(x, model.mesh.triangles, -nodal_gap)
+    perimeter = QUARTER * obs.cross_section_perimeter(x, ring)
+    touching = ring[nodal_gap[ring] < 0.0]
+    r_min = float(np.linalg.norm(x[touching, :2], axis=1).min()) if len(touching) else None
+    return {"pressure_Pa": state.pressure, "ccf": obs.conformal_contact_factor(contact_area, balloon_area),
+            "baf": obs.balloon_adaption_factor(perimeter, r_min), "contact_area_m2": contact_area,
+            "balloon_area_m2": balloon_area, "perimeter_m": perimeter,
+            "ideal_perimeter_m": 2.0 * np.pi * r_min if r_min else None, "min_contact_radius_m": r_min,
+            "max_principal_strain": obs.max_principal_strain(model, state),
+            "max_penetration_m": float(max(0.0, -gap.min()))}
+
+
+def run_free(p: dict, mat, free: Model, loads: np.ndarray, out: Path, progress: bool) -> list[dict]:
+    """Free inflation on the same schedule, against the cylinder reference."""
+    r0, ring = balloon_radius(p), free.mesh.node_sets["end_0"]
+    rows = []
+    writer = ObservablesCSV(out / "free_inflation.csv")
+    bar = tqdm(total=len(loads), desc=f"{NAME} free", disable=not progress, leave=False)
+
+    def on_step(k, s):
+        perimeter = QUARTER * obs.cross_section_perimeter(s.x, ring)
+        lam = obs.mean_radial_position(free, s) / r0
+        ref = float(cylinder_pressure(mat, r0, p["thickness"], lam))
+        row = {"pressure_Pa": s.pressure, "perimeter_m": perimeter, "hoop_stretch": lam,
+               "reference_pressure_Pa": ref, "pressure_error": s.pressure / ref - 1.0,
+               "iterations": s.iterations}
+        writer.write(row)
+        rows.append(row)
+        bar.update(1)
+
+    try:
+        continuation(free, free.initial_state(), "pressure", loads, on_step=on_step)
+    finally:
+        bar.close()
+        writer.close()
+    return rows
+
+
+def run(p: dict, out: Path, progress: bool = True) -> dict:
+    mat, free, model, contact, lumen, allowed = build(p)
+    loads = schedule(p)
+    ring = model.mesh.node_sets["end_0"]
+    t0 = time.perf_counter()
+    free_rows = run_free(p, mat, free, loads, out, progress) if p["free_inflation"] else []
+    t_free = time.perf_counter() - t0
+    writer = ObservablesCSV(out / "observables.csv")
+    rec = RunRecorder(writer, model, out / "vtu" if p["vtu"] else None)
+    rows, sections = [], {}
+    render_at = sorted(p["render_at"])
+    bar = tqdm(total=len(loads) + 1, desc=f"{NAME} lumen", disable=not progress, leave=False)
+
+    def on_step(k, s):
+        row = {"step": k, **measure(model, contact, s, ring), "allowed_penetration_m": allowed,
+               "iterations": s.iterations}
+        rec.step(row, s)
+        rows.append(row)
+        for pr in render_at:
+            if pr not in sections and s.pressure >= pr - 1e-9:
+                sections[pr] = (s.pressure, s.x.copy(), obs.cauchy_stresses(model, s)[:, 0])
+        bar.update(1)
+
+    t1 = time.perf_counter()
+    try:
+        state = model.initial_state()
+        on_step(0, state)
+        continuation(model, state, "pressure", loads, on_step=lambda k, s: on_step(k + 1, s))
+    finally:
+        bar.close()
+        writer.close()
+    t_lumen = time.perf_counter() - t1
+    summary = summarize(rows, free_rows)
+    summary.update({"steps": len(rows) - 1, "newton_iterations": int(sum(r["iterations"] for r in rows[1:])),
+                    "wall_time_lumen_s": t_lumen, "wall_time_free_s": t_free,
+                    "balloon_radius_m": balloon_radius(p)})
+    _figures(out, p, rows, free_rows, sections, model, lumen)
+    summary["report"] = [
+        f"max BAF {summary['max_baf']:.4f} at {summary['pressure_at_max_baf_Pa']:.0f} Pa, "
+        f"max CCF {summary['max_ccf']:.3f} at {summary['pressure_at_max_ccf_Pa']:.0f} Pa, "
+        f"final BAF {summary['final_baf']:.4f}, CCF {summary['final_ccf']:.3f}",
+        f"{summary['steps']} steps, {summary['newton_iterations']} Newton iterations, "
+        f"{t_lumen:.1f} s in the lumen, {t_free:.1f} s free"]
+    if free_rows:
+        summary["report"].append(f"free inflation vs cylinder reference: largest pressure error "
+                                 f"{100 * summary['free_max_pressure_error']:.3f} %")
+    return summary
+
+
+def summarize(rows: list[dict], free_rows: list[dict]) -> dict:
+    """Maxima of BAF and CCF and the pressures at which they occur (seed 001 Fig. 7)."""
+    baf = np.array([np.nan if r["baf"] is None else r["baf"] for r in rows])
+    ccf = np.array([r["ccf"] for r in rows])
+    pres = np.array([r["pressure_Pa"] for r in rows])
+    out = {"max_baf": None, "pressure_at_max_baf_Pa": None, "final_baf": None,
+           "max_ccf": float(ccf.max()), "pressure_at_max_ccf_Pa": float(pres[int(np.argmax(ccf))]),
+           "final_ccf": float(ccf[-1]), "max_penetration_m": float(max(r["max_penetration_m"] for r in rows)),
+           "max_principal_strain": float(rows[-1]["max_principal_strain"])}
+    if np.isfinite(baf).any():
+        i = int(np.nanargmax(baf))
+        out.update(max_baf=float(baf[i]), pressure_at_max_baf_Pa=float(pres[i]), final_baf=float(baf[-1]))
+    if free_rows:
+        out["free_max_pressure_error"] = float(max(abs(r["pressure_error"]) for r in free_rows))
+    return out
+
+
+def _figures(out: Path, p: dict, rows, free_rows, sections, model, lumen) -> None:
+    pk = [r["pressure_Pa"] / 1e3 for r in rows]
+    label = f"BTh {p['thickness'] * 1e6:g} µm, {p['wrinkles']} wrinkles"
+    plot_curves(out / "baf_ccf.png", "inflation pressure [kPa]", "BAF, CCF [-]",
+                [{"x": pk, "y": [np.nan if r["baf"] is None else r["baf"] for r in rows], "label": "BAF " + label},
+                 {"x": pk, "y": [r["ccf"] for r in rows], "label": "CCF " + label}],
+                "Balloon in a wrinkled lumen (seed 001 Fig. 5)")
+    if free_rows:
+        plot_curves(out / "free_inflation.png", "hoop stretch [-]", "pressure [kPa]",
+                    [{"x": [r["hoop_stretch"] for r in free_rows], "y": [r["pressure_Pa"] / 1e3 for r in free_rows],
+                      "label": "warpballoon, free", "style": "points"},
+                     {"x": [r["hoop_stretch"] for r in free_rows],
+                      "y": [r["reference_pressure_Pa"] / 1e3 for r in free_rows], "label": "cylinder reference"}],
+                    "Free inflation of the same balloon")
+    if sections:
+        render_sections(out / "cross_sections.png", sections, model, lumen)
+    write_table(out / "maxima.csv", {k: [v] for k, v in summarize(rows, free_rows).items()})
+
+
+def render_sections(path: Path, sections: dict, model: Model, lumen: WrinkledLumen) -> None:
+    """Mid cross-sections coloured by the first principal Cauchy stress (seed 001 Fig. 6)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    t = model.mesh.triangles
+    ring = model.mesh.node_sets["end_0"]
+    in_ring = np.isin(t, ring)
+    s = np.linspace(0.0, 2.0 * np.pi, 1441)
+    wall = lumen.curve(s)
+    vmax = max(float(np.max(v[2])) for v in sections.values())
+    fig, axes = plt.subplots(1, len(sections), figsize=(3.3 * len(sections), 3.6), dpi=120)
+    axes = np.atleast_1d(axes)
+    for ax, (target, (pressure, x, sigma)) in zip(axes, sorted(sections.items())):
+        segs, vals = [], []
+        for k, tri in enumerate(t):
+            edge = tri[in_ring[k]]
+            if len(edge) == 2:
+                segs.append(x[edge][:, :2])
+                vals.append(sigma[k])
+        segs = np.array(segs)
+        for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1)):
+            lc = LineCollection(segs * np.array([sx, sy]) * 1e3, cmap="viridis", linewidths=2.2)
+            lc.set_array(np.array(vals))
+            lc.set_clim(0.0, vmax)
+            ax.add_collection(lc)
+        ax.plot(wall[:, 0] * 1e3, wall[:, 1] * 1e3, "-", color="#b03030", lw=1.0)
+        ax.set_aspect("equal")
+        ax.set_title(f"{pressure:.0f} Pa", fontsize=10)
+        ax.set_xlabel("x [mm]")
+        ax.autoscale_view()
+    fig.colorbar(lc, ax=axes.tolist(), shrink=0.8, label="σ1 [Pa]")
+    fig.savefig(path)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(script_main(__import__(__name__)))
