@@ -22,7 +22,8 @@ the same schedule (``free_inflation.csv``) against the cylinder reference.
 Observables per step (``observables.csv``): CCF (eq. 12) with the contact area taken as the
 sub-triangle area where the gap is negative; BAF (eq. 13, Appendix 4) as the perimeter
 of the mid cross-section over the circle through the innermost contact point (empty
-before contact); areas and perimeters are those of the whole circumference, per
+before contact), both as polylines of the same number of chords, so that a round balloon
+in a round lumen has BAF = 1 and not the polygon's deficit (π/N)²/6; areas and perimeters are those of the whole circumference, per
 modelled segment length.
 """
 
@@ -41,7 +42,7 @@ from warpballoon.io import ObservablesCSV, RunRecorder, write_table
 from warpballoon.materials import Ogden
 from warpballoon.model import Model
 from warpballoon.plots import plot_curves
-from warpballoon.reference import cylinder_pressure
+from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.scene import Param, script_main
 from warpballoon.setups import tube_model
 from warpballoon.solvers.loadstep import continuation
@@ -123,12 +124,25 @@ def measure(model: Model, contact: ContactTerm, state, ring: np.ndarray) -> dict
     perimeter = QUARTER * obs.cross_section_perimeter(x, ring)
     touching = ring[nodal_gap[ring] < 0.0]
     r_min = float(np.linalg.norm(x[touching, :2], axis=1).min()) if len(touching) else None
+    ideal = obs.ideal_perimeter(r_min, int(QUARTER) * (len(ring) - 1)) if r_min else None
     return {"pressure_Pa": state.pressure, "ccf": obs.conformal_contact_factor(contact_area, balloon_area),
-            "baf": obs.balloon_adaption_factor(perimeter, r_min), "contact_area_m2": contact_area,
+            "baf": obs.balloon_adaption_factor(perimeter, ideal), "contact_area_m2": contact_area,
             "balloon_area_m2": balloon_area, "perimeter_m": perimeter,
-            "ideal_perimeter_m": 2.0 * np.pi * r_min if r_min else None, "min_contact_radius_m": r_min,
+            "ideal_perimeter_m": ideal, "min_contact_radius_m": r_min,
             "max_principal_strain": obs.max_principal_strain(model, state),
             "max_penetration_m": float(max(0.0, -gap.min()))}
+
+
+def start_guess(model: Model, mat, p: dict, first_pressure: float, limit: float = np.inf):
+    """The undeformed state with its nodes moved out radially to the free cylinder's
+    stretch at the first pressure (at most by ``limit``, m): a stress-free tube has no
+    stiffness against inextensional ovalisation, and a hoop-stretched guess has."""
+    st = model.initial_state()
+    r0 = balloon_radius(p)
+    lam = cylinder_hoop_stretch(mat, r0, p["thickness"], first_pressure)
+    lam = min(lam, 1.0 + limit / r0)
+    st.x[:, :2] *= lam
+    return st
 
 
 def run_free(p: dict, mat, free: Model, loads: np.ndarray, out: Path, progress: bool) -> list[dict]:
@@ -150,7 +164,7 @@ def run_free(p: dict, mat, free: Model, loads: np.ndarray, out: Path, progress: 
         bar.update(1)
 
     try:
-        continuation(free, free.initial_state(), "pressure", loads, on_step=on_step)
+        continuation(free, start_guess(free, mat, p, loads[0]), "pressure", loads, on_step=on_step)
     finally:
         bar.close()
         writer.close()
@@ -182,9 +196,9 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
 
     t1 = time.perf_counter()
     try:
-        state = model.initial_state()
-        on_step(0, state)
-        continuation(model, state, "pressure", loads, on_step=lambda k, s: on_step(k + 1, s))
+        on_step(0, model.initial_state())
+        guess = start_guess(model, mat, p, loads[0], limit=0.5 * p["distance"])
+        continuation(model, guess, "pressure", loads, on_step=lambda k, s: on_step(k + 1, s))
     finally:
         bar.close()
         writer.close()

@@ -143,9 +143,19 @@ def conformal_contact_factor(contact_area: float, balloon_area: float) -> float:
     return 1.0 - (balloon_area - contact_area) / balloon_area
 
 
-def balloon_adaption_factor(perimeter: float, min_contact_radius: float | None) -> float | None:
-    """Seed 001 eq. 13: BAF = perimeter / (2π R_min), R_min the radius of the innermost
-    contact point (Appendix 4); None (undefined) before any contact."""
-    if min_contact_radius is None or not np.isfinite(min_contact_radius):
+def ideal_perimeter(min_contact_radius: float, segments: int | None = None) -> float:
+    """Perimeter (m) of the circle through the innermost contact point; with ``segments``
+    that of the regular polygon of that many chords inscribed in it, the same
+    discretisation as a polyline perimeter of a cross-section with that many segments."""
+    if segments is None:
+        return 2.0 * np.pi * min_contact_radius
+    return 2.0 * segments * min_contact_radius * np.sin(np.pi / segments)
+
+
+def balloon_adaption_factor(perimeter: float, ideal: float | None) -> float | None:
+    """Seed 001 eq. 13: BAF = BPer_adapt / BPer_ideal, the balloon's cross-section perimeter
+    over that of the circle through the innermost contact point (Appendix 4); None
+    (undefined) before any contact."""
+    if ideal is None or not np.isfinite(ideal) or ideal <= 0:
         return None
-    return perimeter / (2.0 * np.pi * min_contact_radius)
+    return perimeter / ideal

@@ -113,7 +113,13 @@ def newton_solve(model: Model, state: State, *, pressure: float | None = None,
                         break
                     step *= 0.5
             if accepted:
-                shift = shift * 0.1 if shift > 1e-8 else 0.0
+                # Levenberg–Marquardt: a step the line search had to cut hard means the
+                # tangent is near singular (a stress-free membrane's inextensional modes),
+                # so damp the next one; a full step relaxes the damping again.
+                if step < 0.25:
+                    shift = 1e-4 if shift == 0.0 else min(shift * 10.0, 1e6)
+                else:
+                    shift = shift * 0.1 if shift > 1e-8 else 0.0
                 break
             shift = 1e-4 if shift == 0.0 else shift * 10.0
         if not accepted:

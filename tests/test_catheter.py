@@ -1,0 +1,76 @@
+"""Seed 001 acceptance: CCF and BAF of the catheter balloon in a (wrinkled) lumen."""
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warpballoon.scene import execute, resolve
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scenes"))
+import catheter_wrinkled_lumen as cwl  # noqa: E402
+
+QUICK = ["growth=1.3", "max_pressure=5000", "render_at=100,300"]
+
+
+def _rows(path):
+    with open(path) as fh:
+        return [{k: (float(v) if v != "" else None) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def test_circular_lumen_gives_full_contact_and_unit_baf(tmp_path):
+    """No wrinkles: CCF reaches 1 within a few steps of the first touch (the balloon is
+    not perfectly round when it arrives) and stays there, and BAF stays 1; before contact
+    CCF = 0 and BAF is undefined (an empty cell)."""
+    execute(cwl, ["aspect=0", "distance=50e-6", "n_theta=32", "free_inflation=false", "fine_step=4",
+                  "fine_until=200", "growth=1.5", "max_pressure=8000", "render_at=100"], tmp_path, progress=False)
+    rows = _rows(tmp_path / "observables.csv")
+    before = [r for r in rows if r["min_contact_radius_m"] is None]
+    after = [r for r in rows if r["min_contact_radius_m"] is not None]
+    assert len(before) >= 2 and len(after) >= 10
+    for r in before:
+        assert r["ccf"] == 0.0 and r["baf"] is None
+    full = [k for k, r in enumerate(after) if r["ccf"] == pytest.approx(1.0, abs=1e-12)]
+    assert full and full[0] <= 5 and full == list(range(full[0], len(after)))
+    for r in after:
+        assert abs(r["baf"] - 1.0) < 0.01
+
+
+@pytest.fixture(scope="module")
+def wrinkled_runs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("catheter")
+    for n in (48, 96):
+        execute(cwl, QUICK + [f"n_theta={n}"], out / f"n{n}", progress=False)
+    return out
+
+
+def test_ccf_and_baf_stay_in_range_and_converge_under_refinement(wrinkled_runs):
+    maxima = {}
+    for n in (48, 96):
+        rows = _rows(wrinkled_runs / f"n{n}" / "observables.csv")
+        for r in rows:
+            assert 0.0 <= r["ccf"] <= 1.0
+            assert r["baf"] is None or r["baf"] >= 1.0
+        maxima[n] = max(r["baf"] for r in rows if r["baf"] is not None)
+    assert maxima[96] > 1.2
+    assert abs(maxima[48] / maxima[96] - 1) < 0.02
+
+
+def test_free_inflation_matches_cylinder_reference(wrinkled_runs):
+    rows = _rows(wrinkled_runs / "n96" / "free_inflation.csv")
+    assert rows[-1]["pressure_Pa"] == 5000.0
+    assert max(abs(r["pressure_error"]) for r in rows) < 0.01
+    summary = json.loads((wrinkled_runs / "n96" / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["max_baf"] > 1.0
+    for name in ("baf_ccf.png", "cross_sections.png", "free_inflation.png", "maxima.csv"):
+        assert (wrinkled_runs / "n96" / name).stat().st_size > 0
+
+
+def test_bad_input(tmp_path):
+    for bad, match in (("wrinkles=10", "multiple of 4"), ("aspect=2e-3", "aspect"), ("thickness=-1", "thickness")):
+        with pytest.raises(ValueError, match=match):
+            execute(cwl, [bad], tmp_path, progress=False)
+    assert np.all(np.diff(cwl.schedule(resolve(cwl.PARAMETERS, []))) > 0)
