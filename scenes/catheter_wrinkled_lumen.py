@@ -295,5 +295,68 @@ def render_sections(path: Path, sections: dict, model: Model, lumen: WrinkledLum
     plt.close(fig)
 
 
+def sweep_report(out: Path, table: list[dict]) -> None:
+    """Sweep figures: BAF and CCF against pressure for every thickness, one figure per
+    lumen (seed 001 Fig. 5), and the maxima against thickness with their pressures (Fig. 7)."""
+    import csv
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = []
+    for r in table:
+        folder = out / r["folder"]
+        if r["status"] != "ok" or not (folder / "observables.csv").exists():
+            continue
+        params = json.loads((folder / "summary.json").read_text())["parameters"]
+        with open(folder / "observables.csv") as fh:
+            rows = list(csv.DictReader(fh))
+        runs.append((params, rows, r))
+    if not runs:
+        return
+    lumen_of = lambda prm: (prm["wrinkles"], prm["aspect"], prm.get("tissue", "rigid"))
+    groups = {}
+    for prm, rows, r in runs:
+        groups.setdefault(lumen_of(prm), []).append((prm, rows, r))
+    for (wrinkles, aspect, tissue), members in sorted(groups.items()):
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), dpi=120)
+        for prm, rows, _ in sorted(members, key=lambda m: m[0]["thickness"]):
+            pk = [float(x["pressure_Pa"]) / 1e3 for x in rows]
+            lab = f"BTh {prm['thickness'] * 1e6:g} µm"
+            axes[0].plot(pk, [float(x["baf"]) if x["baf"] else np.nan for x in rows], "-", label=lab)
+            axes[1].plot(pk, [float(x["ccf"]) for x in rows], "-", label=lab)
+        for ax, name in zip(axes, ("BAF", "CCF")):
+            ax.set_xlabel("inflation pressure [kPa]")
+            ax.set_ylabel(name)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle(f"{wrinkles} wrinkles, aspectR {aspect * 1e3:g} mm, {tissue} tissue (seed 001 Fig. 5)")
+        fig.tight_layout()
+        fig.savefig(out / f"fig5_{wrinkles}wrinkles_{tissue}.png")
+        plt.close(fig)
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), dpi=120)
+    for (wrinkles, aspect, tissue), members in sorted(groups.items()):
+        members = sorted(members, key=lambda m: m[0]["thickness"])
+        th = [m[0]["thickness"] * 1e6 for m in members]
+        lab = f"{wrinkles} wrinkles, {tissue}"
+        get = lambda key: [np.nan if m[2].get(key) in (None, "") else float(m[2][key]) for m in members]
+        axes[0].plot(th, get("max_baf"), "o-", label=lab)
+        axes[1].plot(th, get("max_ccf"), "o-", label=lab)
+        axes[2].plot(th, np.array(get("pressure_at_max_baf_Pa")) / 1e3, "o-", label="BAF, " + lab)
+        axes[2].plot(th, np.array(get("pressure_at_max_ccf_Pa")) / 1e3, "s--", label="CCF, " + lab)
+    for ax, name in zip(axes, ("max BAF", "max CCF", "pressure at the maximum [kPa]")):
+        ax.set_xlabel("balloon thickness [µm]")
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Maxima of BAF and CCF against balloon thickness (seed 001 Fig. 7)")
+    fig.tight_layout()
+    fig.savefig(out / "fig7_maxima.png")
+    plt.close(fig)
+
+
 if __name__ == "__main__":
     raise SystemExit(script_main(__import__(__name__)))

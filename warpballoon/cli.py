@@ -1,4 +1,4 @@
-"""Command line: ``warpballoon list | run NAME | reference CASE``."""
+"""Command line: ``warpballoon list | run NAME | sweep NAME --grid ... | reference CASE``."""
 
 from __future__ import annotations
 
@@ -68,6 +68,14 @@ def main(argv=None) -> int:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     r.add_argument("--out", default=None)
     r.add_argument("--no-progress", action="store_true")
+    w = sub.add_parser("sweep", help="run a scene over the product of parameter grids on Dask")
+    w.add_argument("scene")
+    w.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...", required=True)
+    w.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="fixed for every run")
+    w.add_argument("--out", required=True)
+    w.add_argument("--workers", type=int, default=2, help="local single-threaded worker processes")
+    w.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    w.add_argument("--no-progress", action="store_true")
     f = sub.add_parser("reference", help="write a reference curve as CSV")
     f.add_argument("case", help=", ".join(REFERENCES))
     f.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
@@ -84,6 +92,8 @@ def main(argv=None) -> int:
         if a.command == "run":
             scene = load_scene(a.scene)
             return run_reporting(scene, a.set, a.out or f"results/{a.scene}", not a.no_progress)
+        if a.command == "sweep":
+            return _sweep(a)
         table = reference_table(a.case, a.set)
         Path(a.out).parent.mkdir(parents=True, exist_ok=True)
         write_table(Path(a.out), table)
@@ -92,6 +102,24 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+
+
+def _sweep(a) -> int:
+    from .sweep import sweep
+
+    try:
+        rows = sweep(a.scene, a.grid, a.out, a.set, a.workers, a.scheduler, not a.no_progress)
+    except KeyboardInterrupt:
+        print(f"interrupted: finished runs are kept in {a.out}; run the same command again to resume",
+              file=sys.stderr)
+        return 130
+    failed = [r for r in rows if r["status"] != "ok"]
+    skipped = sum(1 for r in rows if r.get("skipped"))
+    print(f"{len(rows) - len(failed)} of {len(rows)} runs ok ({skipped} already complete), "
+          f"{len(failed)} failed; table in {Path(a.out) / 'sweep.csv'}")
+    for r in failed:
+        print(f"  failed: {r['folder']}: {r['error']}")
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

@@ -79,13 +79,14 @@ def versions() -> dict:
             "scipy": scipy.__version__, "python": platform.python_version()}
 
 
-def _jsonable(v):
+def jsonable(v):
+    """A JSON-ready copy: tuples and arrays become lists, non-finite floats None."""
     if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
+        return {str(k): jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
+        return [jsonable(x) for x in v]
     if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
+        return jsonable(v.tolist())
     if isinstance(v, (np.floating, float)):
         return float(v) if math.isfinite(float(v)) else None
     if isinstance(v, (np.integer,)):
@@ -95,7 +96,7 @@ def _jsonable(v):
 
 def write_json(path: Path, data: dict) -> None:
     tmp = Path(path).with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(_jsonable(data), indent=2))
+    tmp.write_text(json.dumps(jsonable(data), indent=2))
     tmp.replace(path)
 
 

@@ -1,0 +1,166 @@
+"""Parameter sweeps of a scene on Dask distributed: ``warpballoon sweep SCENE --grid k=v1,v2 ...``.
+
+Each run of the grid's product writes its own folder ``DIR/<key=value,...>/`` (the scene's
+usual outputs and ``summary.json``).  The sweep keeps one table, ``DIR/sweep.csv``
+(parameters, the run's scalar results, status, error), rewritten after every run that
+finishes, so an interrupted sweep loses nothing that finished.  Running the same sweep
+again skips every run whose ``summary.json`` says ``ok`` for identical parameters.  A
+run that raises, or whose worker dies, is retried once, then recorded as failed with
+its error; the other runs go on.
+
+Workers: a local cluster of ``workers`` single-threaded worker processes (default 2: Warp
+runs each CPU kernel on one thread), or an existing cluster at ``scheduler``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import re
+from pathlib import Path
+
+from tqdm import tqdm
+
+from .io import jsonable, write_json
+
+
+def parse_grid(specs: list[str]) -> dict[str, list[str]]:
+    """``["thickness=5e-7,1e-6", "wrinkles=8,12"]`` → ordered {key: [values as text]}."""
+    grid = {}
+    for spec in specs:
+        if "=" not in spec:
+            raise ValueError(f"--grid expects key=v1,v2,..., got {spec!r}")
+        key, values = (s.strip() for s in spec.split("=", 1))
+        items = [v.strip() for v in values.split(",") if v.strip()]
+        if not key or not items:
+            raise ValueError(f"--grid {spec!r}: give a key and at least one value")
+        if key in grid:
+            raise ValueError(f"--grid names {key!r} twice")
+        grid[key] = items
+    if not grid:
+        raise ValueError("a sweep needs at least one --grid key=v1,v2,...")
+    return grid
+
+
+def expand(grid: dict[str, list[str]]) -> list[dict[str, str]]:
+    keys = list(grid)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(grid[k] for k in keys))]
+
+
+def run_name(point: dict[str, str]) -> str:
+    return re.sub(r"[^A-Za-z0-9_.=,+-]", "_", ",".join(f"{k}={v}" for k, v in point.items()))
+
+
+def is_complete(folder: Path, params: dict) -> bool:
+    """True when ``folder`` holds a finished run (status ok) with exactly these parameters."""
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return summary.get("status") == "ok" and summary.get("parameters") == json.loads(json.dumps(jsonable(params)))
+
+
+def run_point(scene_name: str, sets: list[str], folder: str) -> dict:
+    """One run, on a worker: the scene's summary (raises what the scene raises)."""
+    from .cli import load_scene
+    from .scene import execute
+
+    return execute(load_scene(scene_name), sets, Path(folder), progress=False)
+
+
+def _scalars(summary: dict) -> dict:
+    return {k: v for k, v in summary.items()
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and (not isinstance(v, float) or math.isfinite(v))}
+
+
+def sweep(scene_name: str, grid_specs: list[str], out, sets: list[str] | None = None, workers: int = 2,
+          scheduler: str | None = None, progress: bool = True, retries: int = 1) -> list[dict]:
+    """Run the product of the grids; returns the rows of ``sweep.csv``."""
+    from .cli import load_scene
+    from .scene import resolve
+
+    scene = load_scene(scene_name)
+    grid = parse_grid(grid_specs)
+    points = expand(grid)
+    base = list(sets or [])
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, pending = {}, []
+    for point in points:
+        point_sets = base + [f"{k}={v}" for k, v in point.items()]
+        params = resolve(scene.PARAMETERS, point_sets)  # bad keys or values fail before any run
+        check = getattr(scene, "check", None)
+        name = run_name(point)
+        row = {**point, "folder": name, "status": "pending", "error": ""}
+        try:
+            if check is not None:
+                check(dict(params))
+        except ValueError as exc:
+            row.update(status="failed", error=f"ValueError: {exc}")
+            rows[name] = row
+            continue
+        if is_complete(out / name, params):
+            row.update(status="ok", skipped=True, **_scalars(json.loads((out / name / "summary.json").read_text())))
+        else:
+            pending.append((name, point_sets))
+        rows[name] = row
+    write_json(out / "sweep.json", {"scene": scene_name, "grid": grid, "sets": base})
+    _write_table(out, rows)
+    if pending:
+        _run_pending(scene_name, pending, out, rows, workers, scheduler, progress, retries)
+    table = list(rows.values())
+    report = getattr(scene, "sweep_report", None)
+    if report is not None:
+        report(out, table)
+    return table
+
+
+def _run_pending(scene_name, pending, out, rows, workers, scheduler, progress, retries):
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    import dask
+
+    cluster = None
+    if scheduler is None:
+        # a worker that dies takes its run with it: reschedule that run once, as for a raise
+        with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    bar = tqdm(total=len(pending), desc=f"sweep {scene_name}", disable=not progress)
+    try:
+        futures = {client.submit(run_point, scene_name, sets, str(out / name), key=f"{name}-{id(rows)}",
+                                 retries=retries, pure=False): name for name, sets in pending}
+        for fut in as_completed(futures):
+            name = futures[fut]
+            try:
+                summary = fut.result()
+                rows[name].update(status="ok", error="", **_scalars(summary))
+            except Exception as exc:  # a run's failure (or its worker's death) is recorded, the sweep goes on
+                rows[name].update(status="failed", error=f"{type(exc).__name__}: {exc}")
+            _write_table(out, rows)
+            bar.update(1)
+    finally:
+        bar.close()
+        _write_table(out, rows)
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _write_table(out: Path, rows: dict) -> None:
+    import csv
+
+    table = list(rows.values())
+    columns = []
+    for r in table:
+        columns += [c for c in r if c not in columns]
+    tmp = out / "sweep.csv.tmp"
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, columns)
+        w.writeheader()
+        for r in table:
+            w.writerow({c: ("" if r.get(c) is None else r.get(c)) for c in columns})
+    tmp.replace(out / "sweep.csv")
