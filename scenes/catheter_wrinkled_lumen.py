@@ -16,8 +16,16 @@ surface" is that surface.  Frictionless contact (as in the paper) with the rigid
 
 Pressure ramp: ``fine_step`` (10 Pa) steps up to ``fine_until`` (2 kPa), where the balloon is
 compliant, then steps growing by ``growth`` per step to ``max_pressure`` (15 kPa); each
-step converged by Newton with cutbacks.  The free inflation of the same balloon runs on
+step converged by Newton with cutbacks; where Newton fails (the nearly stress-free
+balloon first meeting the wrinkle tips has a near-singular tangent) a FIRE relaxation
+gives it a start.  The free inflation of the same balloon runs on
 the same schedule (``free_inflation.csv``) against the cylinder reference.
+
+Virtual sensors (``sensors.csv``, seed 001 Fig. 11): the perimeter strain and a ring of
+small arc segments with their strain and contact state; ``lumped_estimates.csv`` holds
+the paper's lumped tissue stiffness (eqs. 45–48) from those readings next to the run's
+true wall stiffness, and the summary the wrinkle-depth estimate (eq. 49) next to the
+true depth.
 
 Observables per step (``observables.csv``): CCF (eq. 12) with the contact area taken as the
 sub-triangle area where the gap is negative; BAF (eq. 13, Appendix 4) as the perimeter
@@ -37,12 +45,13 @@ from tqdm import tqdm
 
 from warpballoon import observables as obs
 from warpballoon.colliders import WrinkledLumen
-from warpballoon.contact import ContactTerm
+from warpballoon.contact import ContactTerm, WallLaw
 from warpballoon.io import ObservablesCSV, RunRecorder, write_table
 from warpballoon.materials import Ogden
 from warpballoon.model import Model
 from warpballoon.plots import plot_curves
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
+from warpballoon.reference.hgo import URETHRA_WALLS, bilayer_tube_pressure, ring_pressure
 from warpballoon.scene import Param, script_main
 from warpballoon.setups import tube_model
 from warpballoon.solvers.loadstep import continuation
@@ -63,8 +72,14 @@ PARAMETERS = [
     Param("fine_step", 10.0, "Pa", "pressure step in the compliant range"),
     Param("fine_until", 2e3, "Pa", "end of the compliant range"),
     Param("growth", 1.1, "-", "step growth factor above fine_until"),
-    Param("penetration", 0.01, "-", "allowed penetration as a fraction of the element size"),
+    Param("penetration", 0.01, "-", "allowed penetration as a fraction of the element size (rigid)"),
+    Param("tissue", "rigid", "-", "rigid, or compliant (lumped HGO wall, see the module notes)"),
+    Param("tissue_set", "average", "-", "HGO parameters: average (seed 001 Table 2 last row) or sample1"),
+    Param("wall_law", "tube", "-", "compliant wall law: tube (thick HGO bilayer, eq. 41) or ring (dense ring)"),
     Param("render_at", (100.0, 300.0, 500.0, 700.0), "Pa", "pressures of the cross-section renders"),
+    Param("sensor_angles", (0.0, 7.5, 15.0, 22.5, 30.0, 37.5, 45.0, 52.5, 60.0, 67.5, 75.0, 82.5, 90.0), "deg",
+          "centres of the small contact-strain sensors on the balloon (polar angle)"),
+    Param("sensor_width", 3.0, "deg", "angular width of each contact-strain sensor"),
     Param("free_inflation", True, "-", "also run the free inflation of the same balloon"),
     Param("vtu", False, "-", "write the VTU time series"),
 ]
@@ -78,6 +93,14 @@ def check(p: dict) -> None:
         raise ValueError(f"aspect must lie in [0, mean_radius - distance), got {p['aspect']} m")
     if p["wrinkles"] < 4 or p["wrinkles"] % 4:
         raise ValueError(f"wrinkles must be a positive multiple of 4 for the quarter model, got {p['wrinkles']}")
+    if p["tissue"] not in ("rigid", "compliant"):
+        raise ValueError(f"tissue must be rigid or compliant, got {p['tissue']!r}")
+    if p["tissue_set"] not in URETHRA_WALLS:
+        raise ValueError(f"tissue_set must be one of {sorted(URETHRA_WALLS)}, got {p['tissue_set']!r}")
+    if p["wall_law"] not in ("tube", "ring"):
+        raise ValueError(f"wall_law must be tube or ring, got {p['wall_law']!r}")
+    if any(not 0.0 <= a <= 90.0 for a in p["sensor_angles"]) or not 0.0 < p["sensor_width"] <= 90.0:
+        raise ValueError("sensor_angles must lie in [0, 90] deg (the quarter) and sensor_width in (0, 90] deg")
     if p["n_theta"] < 8 or p["growth"] <= 1.0:
         raise ValueError("n_theta must be >= 8 and growth > 1")
     Ogden(p["mu"], p["alpha"])
@@ -102,15 +125,29 @@ def build(p: dict):
     r0 = balloon_radius(p)
     length = 0.5 * np.sqrt(3.0) * 0.5 * np.pi * r0 / p["n_theta"]  # near-equilateral elements
     free = tube_model(r0, p["thickness"], mat, length, p["n_theta"], 1)
-    lumen = WrinkledLumen(p["mean_radius"], p["aspect"], p["wrinkles"])
-    contact = ContactTerm(free.mesh, lumen, friction=0.0)
+    lumen = WrinkledLumen(p["mean_radius"], p["aspect"], p["wrinkles"],
+                          distance="euclidean" if p["tissue"] == "rigid" else "radial")
     x = free.mesh.vertices
     e = free.mesh.edges()
     h_e = float(np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1).mean())
     allowed = p["penetration"] * h_e
-    contact.calibrate(x, p["max_pressure"], allowed)
+    if p["tissue"] == "rigid":
+        contact = ContactTerm(free.mesh, lumen, friction=0.0)
+        contact.calibrate(x, p["max_pressure"], allowed)
+    else:
+        contact = ContactTerm(free.mesh, lumen, friction=0.0, wall=wall_law(p))
+        allowed = None
     model = Model(free.mesh, free.terms + [contact], free.bc, free.pressure)
     return mat, free, model, contact, lumen, allowed
+
+
+def wall_law(p: dict, samples: int = 4001, max_stretch: float = 5.0) -> WallLaw:
+    """The compliant lumen: contact pressure against radial give δ of the wall, from the
+    HGO bilayer's pressure–radius response at hoop stretch 1 + δ/meanR."""
+    wall = URETHRA_WALLS[p["tissue_set"]]
+    delta = np.linspace(0.0, (max_stretch - 1.0) * p["mean_radius"], samples)
+    law = bilayer_tube_pressure if p["wall_law"] == "tube" else ring_pressure
+    return WallLaw(delta[1], law(wall, 1.0 + delta / p["mean_radius"]))
 
 
 def measure(model: Model, contact: ContactTerm, state, ring: np.ndarray) -> dict:
@@ -143,6 +180,79 @@ def start_guess(model: Model, mat, p: dict, first_pressure: float, limit: float 
     lam = min(lam, 1.0 + limit / r0)
     st.x[:, :2] *= lam
     return st
+
+
+class Sensors:
+    """Virtual strain sensors on the balloon's mid cross-section (seed 001 Fig. 11): the
+    perimeter sensor, and small arc segments centred at ``angles`` (deg) of ``width`` (deg)
+    that report their strain and whether they touch the lumen."""
+
+    def __init__(self, x0: np.ndarray, ring: np.ndarray, angles, width: float):
+        theta = np.degrees(np.arctan2(x0[ring, 1], x0[ring, 0]))
+        order = np.argsort(theta, kind="stable")
+        self.ring, self.theta = ring[order], theta[order]
+        mid = 0.5 * (self.theta[1:] + self.theta[:-1])
+        self.segments = {a: np.flatnonzero(np.abs(mid - a) <= 0.5 * width + 1e-9) for a in angles}
+        for a, seg in self.segments.items():
+            if len(seg) == 0:
+                raise ValueError(f"sensor at {a} deg spans no element: widen sensor_width")
+        self.length0 = self._chords(x0)
+        self.perimeter0 = self.length0.sum()
+
+    def _chords(self, x):
+        p = x[self.ring][:, :2]
+        return np.linalg.norm(np.diff(p, axis=0), axis=1)
+
+    def read(self, x: np.ndarray, touching: np.ndarray) -> dict:
+        chords = self._chords(x)
+        row = {"perimeter_strain": chords.sum() / self.perimeter0 - 1.0}
+        touch = touching[self.ring]
+        for a, seg in self.segments.items():
+            row[f"sensor_{a:g}deg_strain"] = chords[seg].sum() / self.length0[seg].sum() - 1.0
+            row[f"sensor_{a:g}deg_contact"] = int(touch[seg].any() or touch[seg + 1].any())
+        return row
+
+
+def lumped_estimates(p: dict, mat, rows: list[dict], free_rows: list[dict]) -> dict:
+    """Seed 001 Appendix 5 from the sensor readings, next to the run's true values.
+
+    E_bal (eq. 46) from the free inflation's perimeter at the same pressure; E_tiss (eq. 48,
+    P(0) = 0) from the cylinder perimeter through the innermost touching contact sensor;
+    the wrinkle depth ω0 (eq. 49, CF = 1, ν = 1/2) from the pressure rise between the first
+    touch and the maximum BAF.  True values: the lumped wall's secant modulus at the
+    innermost contact (inf for a rigid lumen) and the wrinkle depth 2 aspectR.
+    """
+    r0 = balloon_radius(p)
+    peri0 = 2.0 * np.pi * r0
+    free_p = np.array([r["pressure_Pa"] for r in free_rows])
+    free_peri = np.array([r["perimeter_m"] for r in free_rows])
+    out = []
+    for r in rows[1:]:
+        strains = [r[k] for k in r if k.endswith("deg_strain") and r[k.replace("strain", "contact")]]
+        e = {"pressure_Pa": r["pressure_Pa"], "E_bal_Pa": None, "E_tiss_estimate_Pa": None, "E_tiss_true_Pa": None}
+        if len(free_p) and free_p[0] <= r["pressure_Pa"] <= free_p[-1]:
+            peri_fr = float(np.interp(r["pressure_Pa"], free_p, free_peri))
+            e["E_bal_Pa"] = r["pressure_Pa"] / ((peri_fr - peri0) / peri0)
+            if strains:
+                peri_cy = 2.0 * np.pi * r0 * (1.0 + min(strains))
+                e["E_tiss_estimate_Pa"] = r["pressure_Pa"] / ((peri_cy - peri0) / peri0) - e["E_bal_Pa"]
+        if r["min_contact_radius_m"] is not None:
+            give = r["min_contact_radius_m"] - (p["mean_radius"] - p["aspect"])
+            if p["tissue"] == "rigid" or give <= 0:
+                e["E_tiss_true_Pa"] = np.inf
+            else:
+                q = wall_law(p).pressure_at(give)
+                e["E_tiss_true_Pa"] = float(q / (give / p["mean_radius"]))
+        out.append(e)
+    touched = [r for r in rows[1:] if r["baf"] is not None]
+    depth = None
+    if touched:
+        i_max = int(np.argmax([r["baf"] for r in touched]))
+        dp = touched[i_max]["pressure_Pa"] - touched[0]["pressure_Pa"]
+        span = 2.0 * np.pi * r0 / p["wrinkles"]
+        e0 = 3.0 * mat.shear_modulus
+        depth = dp * span**4 * (1 - 0.25) / (2.0 * e0 * p["thickness"] ** 3)
+    return {"table": out, "wrinkle_depth_estimate_m": depth, "wrinkle_depth_true_m": 2.0 * p["aspect"]}
 
 
 def run_free(p: dict, mat, free: Model, loads: np.ndarray, out: Path, progress: bool) -> list[dict]:
@@ -182,13 +292,19 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     rec = RunRecorder(writer, model, out / "vtu" if p["vtu"] else None)
     rows, sections = [], {}
     render_at = sorted(p["render_at"])
+    sensors = Sensors(model.mesh.vertices, ring, p["sensor_angles"], p["sensor_width"])
+    sensor_writer = ObservablesCSV(out / "sensors.csv")
     bar = tqdm(total=len(loads) + 1, desc=f"{NAME} lumen", disable=not progress, leave=False)
 
     def on_step(k, s):
         row = {"step": k, **measure(model, contact, s, ring), "allowed_penetration_m": allowed,
                "iterations": s.iterations}
+        gap = np.full(model.n_nodes, np.inf)
+        gap[contact.nodes_np] = contact.gaps(s.x)[0]
+        reading = sensors.read(s.x, gap < 0.0)
+        sensor_writer.write({"step": k, "pressure_Pa": s.pressure, **reading})
         rec.step(row, s)
-        rows.append(row)
+        rows.append({**row, **reading})
         for pr in render_at:
             if pr not in sections and s.pressure >= pr - 1e-9:
                 sections[pr] = (s.pressure, s.x.copy(), obs.cauchy_stresses(model, s)[:, 0])
@@ -198,21 +314,28 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     try:
         on_step(0, model.initial_state())
         guess = start_guess(model, mat, p, loads[0], limit=0.5 * p["distance"])
-        continuation(model, guess, "pressure", loads, on_step=lambda k, s: on_step(k + 1, s))
+        continuation(model, guess, "pressure", loads, relax_iter=20000, on_step=lambda k, s: on_step(k + 1, s))
     finally:
         bar.close()
         writer.close()
+        sensor_writer.close()
     t_lumen = time.perf_counter() - t1
     summary = summarize(rows, free_rows)
-    summary.update({"steps": len(rows) - 1, "newton_iterations": int(sum(r["iterations"] for r in rows[1:])),
+    summary.update({"steps": len(rows) - 1, "iterations": int(sum(r["iterations"] for r in rows[1:])),
                     "wall_time_lumen_s": t_lumen, "wall_time_free_s": t_free,
                     "balloon_radius_m": balloon_radius(p)})
     _figures(out, p, rows, free_rows, sections, model, lumen)
+    if free_rows:
+        est = lumped_estimates(p, mat, rows, free_rows)
+        write_table(out / "lumped_estimates.csv", {k: [np.nan if e[k] is None else e[k] for e in est["table"]]
+                                                   for k in est["table"][0]})
+        summary.update(wrinkle_depth_estimate_m=est["wrinkle_depth_estimate_m"],
+                       wrinkle_depth_true_m=est["wrinkle_depth_true_m"])
     summary["report"] = [
         f"max BAF {summary['max_baf']:.4f} at {summary['pressure_at_max_baf_Pa']:.0f} Pa, "
         f"max CCF {summary['max_ccf']:.3f} at {summary['pressure_at_max_ccf_Pa']:.0f} Pa, "
         f"final BAF {summary['final_baf']:.4f}, CCF {summary['final_ccf']:.3f}",
-        f"{summary['steps']} steps, {summary['newton_iterations']} Newton iterations, "
+        f"{summary['steps']} steps, {summary['iterations']} solver iterations (Newton and FIRE), "
         f"{t_lumen:.1f} s in the lumen, {t_free:.1f} s free"]
     if free_rows:
         summary["report"].append(f"free inflation vs cylinder reference: largest pressure error "

@@ -124,3 +124,39 @@ def test_contact_input_errors():
     st.x[:, 2] = 0.002  # every node above the plate at z = 1 mm, i.e. inside it
     with pytest.raises(ValueError, match="start inside the plane"):
         initial_penetration(model, st)
+
+
+def test_compliant_wall_forces_are_the_energy_gradient(rng):
+    """A tabulated wall law on the radially measured lumen: the nodal forces are the
+    gradient of area × Ψ(δ), also where δ passes table samples and beyond the last."""
+    from warpballoon.contact import WallLaw
+
+    law = WallLaw(2e-6, np.concatenate([[0.0], np.cumsum(rng.uniform(1e3, 5e3, 40))]))
+    samples = np.arange(len(law.pressure)) * law.step
+    assert np.allclose(law.pressure_at(samples), law.pressure, rtol=1e-12)
+    m = cylinder(1.0e-3, 0.4e-3, 24, 3, "full")
+    lumen = WrinkledLumen(1.111e-3, 0.1e-3, 12, distance="radial")
+    x = m.vertices * 1.06 + rng.normal(scale=2e-5, size=m.vertices.shape)
+    term = ContactTerm(m, lumen, wall=law)
+    d, _ = lumen.query(x)
+    assert (d < 0).sum() > 5 and (d < -80e-6).sum() > 0  # some beyond the table's end
+    err = _fd_check(term, x, np.flatnonzero(d < 0)[:12], 1e-10)
+    assert err < 1e-6
+    with pytest.raises(ValueError, match="frictionless"):
+        ContactTerm(m, lumen, friction=0.2, wall=law)
+    with pytest.raises(ValueError, match="start at 0"):
+        WallLaw(1e-6, [1.0, 2.0])
+
+
+def test_radial_lumen_distance_is_the_radial_gap(rng):
+    lumen = WrinkledLumen(1.111e-3, 0.1e-3, 8, distance="radial")
+    p = np.column_stack([rng.uniform(-1.5e-3, 1.5e-3, (500, 2)), rng.uniform(-1, 1, 500) * 1e-3])
+    d, n = lumen.query(p)
+    theta = np.arctan2(p[:, 1], p[:, 0])
+    assert np.allclose(d, 1.111e-3 + 0.1e-3 * np.cos(8 * theta) - np.hypot(p[:, 0], p[:, 1]), rtol=0, atol=1e-15)
+    h = 1e-9
+    for c in range(2):
+        dp = np.zeros(3)
+        dp[c] = h
+        fd = (lumen.query(p + dp)[0] - lumen.query(p - dp)[0]) / (2 * h)
+        assert np.allclose(n[:, c], fd, atol=1e-5)

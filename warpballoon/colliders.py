@@ -29,7 +29,7 @@ import warp as wp
 
 f64 = wp.float64
 
-PLANE, CYLINDER, LUMEN, MESH = 0, 1, 2, 3
+PLANE, CYLINDER, LUMEN, MESH, LUMEN_RADIAL = 0, 1, 2, 3, 4
 
 
 @wp.struct
@@ -142,6 +142,22 @@ def lumen_sdf(p: wp.vec3d, c: ColliderParams):
     return d, nrm
 
 
+@wp.func
+def lumen_radial(p: wp.vec3d, c: ColliderParams):
+    """Radial gap r_lumen(θ) − ρ and its gradient (the ring model's measure of give)."""
+    q = p - c.origin
+    px = wp.dot(q, c.e1)
+    py = wp.dot(q, c.e2)
+    rho = wp.max(wp.sqrt(px * px + py * py), f64(1e-300))
+    theta = wp.atan2(py, px)
+    k = f64(c.wrinkles)
+    r = c.radius + c.amplitude * wp.cos(k * theta)
+    dr = -c.amplitude * k * wp.sin(k * theta)
+    er = (c.e1 * px + c.e2 * py) / rho
+    et = (c.e2 * px - c.e1 * py) / rho
+    return c.side * (r - rho), (et * (dr / rho) - er) * c.side
+
+
 # ---- triangle mesh -----------------------------------------------------------------
 @wp.func
 def closest_on_triangle(p: wp.vec3d, a: wp.vec3d, b: wp.vec3d, c: wp.vec3d):
@@ -235,6 +251,8 @@ def signed_distance(p_world: wp.vec3d, c: ColliderParams):
         return c.side * (c.radius - rho), -c.side * er
     if c.kind == 2:
         return lumen_sdf(p, c)
+    if c.kind == 4:
+        return lumen_radial(p, c)
     return mesh_sdf(p, c)
 
 
@@ -353,19 +371,26 @@ class WrinkledLumen(Collider):
     """Seed 001's wrinkled lumen: r(s) = mean_radius + amplitude·cos(wrinkles·s), membrane inside.
 
     Polar angle s is measured from ``e1`` (default the x axis) about ``axis`` (default z).
+    ``distance="euclidean"`` (default) is the exact distance to the curve with its unit
+    normal.  ``"radial"`` is the radial gap r(θ) − ρ with its gradient as the normal (not of
+    unit length): the give of a wall that moves radially, smooth at any depth, for
+    compliant walls (the Euclidean distance has kinks deep inside a wrinkle tip).
     """
 
     name = "wrinkled_lumen"
 
     def __init__(self, mean_radius: float, amplitude: float, wrinkles: int, point=(0.0, 0.0, 0.0),
-                 axis=(0.0, 0.0, 1.0), e1=(1.0, 0.0, 0.0), samples: int = 32, motion=None, device=None):
+                 axis=(0.0, 0.0, 1.0), e1=(1.0, 0.0, 0.0), samples: int = 32, motion=None, device=None,
+                 distance: str = "euclidean"):
+        if distance not in ("euclidean", "radial"):
+            raise ValueError(f"lumen distance must be 'euclidean' or 'radial', got {distance!r}")
         if not np.isfinite(mean_radius) or mean_radius <= 0:
             raise ValueError(f"lumen mean radius must be positive, got {mean_radius}")
         if not np.isfinite(amplitude) or amplitude < 0 or amplitude >= mean_radius:
             raise ValueError(f"lumen wrinkle amplitude must lie in [0, mean radius), got {amplitude}")
         if int(wrinkles) != wrinkles or wrinkles < 1:
             raise ValueError(f"number of wrinkles must be a positive integer, got {wrinkles}")
-        super().__init__(LUMEN, motion, device)
+        super().__init__(LUMEN if distance == "euclidean" else LUMEN_RADIAL, motion, device)
         a = _unit(axis, "lumen axis")
         u = np.asarray(e1, float) - a * np.dot(e1, a)
         u = _unit(u, "lumen e1 (perpendicular to the axis)")

@@ -37,15 +37,37 @@ FREE, STICK, SLIP = 0, 1, 2
 
 
 @wp.func
+def wall_energy(delta: wp.float64, q: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
+                step: wp.float64):
+    """Energy per area Ψ(δ) and pressure q(δ) of a tabulated wall law: q linear between
+    the samples (extrapolated past the last), Ψ its exact integral."""
+    n = q.shape[0]
+    j = wp.min(int(delta / step), n - 2)
+    t = delta - f64(float(j)) * step
+    slope = (q[j + 1] - q[j]) / step
+    return psi[j] + q[j] * t + f64(0.5) * slope * t * t, q[j] + slope * t
+
+
+@wp.func
 def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, no_slip: int,
-                anchored: int, anchor: wp.vec3d, anchor_n: wp.vec3d):
-    """Contact energy of one node and its gradient ∂E/∂p."""
+                anchored: int, anchor: wp.vec3d, anchor_n: wp.vec3d, law_q: wp.array(dtype=wp.float64),
+                law_psi: wp.array(dtype=wp.float64), law_step: wp.float64):
+    """Contact energy of one node and its gradient ∂E/∂p.
+
+    Rigid collider: penalty ½ k d² with k the nodal stiffness.  Compliant wall (a law
+    table with more than one sample): k is the node's area and the energy k Ψ(−d).
+    """
     d, n = signed_distance(p, c)
     e = f64(0.0)
     g = wp.vec3d()
     if d < f64(0.0):
-        e = f64(0.5) * k * d * d
-        g = k * d * n
+        if law_q.shape[0] > 1:
+            psi, q = wall_energy(-d, law_q, law_psi, law_step)
+            e = k * psi
+            g = -k * q * n
+        else:
+            e = f64(0.5) * k * d * d
+            g = k * d * n
     if anchored == 1:
         u = p - c.offset - anchor
         ut = u - anchor_n * wp.dot(u, anchor_n)
@@ -63,11 +85,13 @@ def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, 
 def contact_forces_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int), c: ColliderParams,
                           k: wp.array(dtype=wp.float64), cap: wp.array(dtype=wp.float64), no_slip: int,
                           anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
-                          anchor_n: wp.array(dtype=wp.vec3d), energy: wp.array(dtype=wp.float64),
-                          f: wp.array(dtype=wp.vec3d)):
+                          anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
+                          law_psi: wp.array(dtype=wp.float64), law_step: wp.float64,
+                          energy: wp.array(dtype=wp.float64), f: wp.array(dtype=wp.vec3d)):
     j = wp.tid()
     i = nodes[j]
-    e, g = node_energy(x[i], c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j])
+    e, g = node_energy(x[i], c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j], law_q, law_psi,
+                       law_step)
     if e != f64(0.0):
         wp.atomic_add(energy, 0, e)
     f[i] = f[i] - g
@@ -77,7 +101,8 @@ def contact_forces_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int
 def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int), c: ColliderParams,
                            k: wp.array(dtype=wp.float64), cap: wp.array(dtype=wp.float64), no_slip: int,
                            anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
-                           anchor_n: wp.array(dtype=wp.vec3d), step: wp.float64,
+                           anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
+                           law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, step: wp.float64,
                            hess: wp.array3d(dtype=wp.float64)):
     """3×3 nodal Hessian by central differences of the exact nodal gradient."""
     j = wp.tid()
@@ -85,8 +110,10 @@ def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=in
     for col in range(3):
         dp = wp.vec3d()
         dp[col] = step
-        ea, ga = node_energy(x[i] + dp, c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j])
-        eb, gb = node_energy(x[i] - dp, c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j])
+        ea, ga = node_energy(x[i] + dp, c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j], law_q,
+                             law_psi, law_step)
+        eb, gb = node_energy(x[i] - dp, c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j], law_q,
+                             law_psi, law_step)
         for r in range(3):
             hess[j, r, col] = (ga[r] - gb[r]) / (f64(2.0) * step)
 
@@ -102,16 +129,24 @@ class ContactTerm:
     name = "contact"
 
     def __init__(self, mesh: Mesh, collider: Collider, friction: float = 0.0, stiffness=1.0,
-                 nodes=None, device=None):
+                 nodes=None, wall: "WallLaw | None" = None, device=None):
         friction = float(friction)
         if not (friction >= 0.0):
             raise ValueError(f"friction coefficient must be >= 0 (inf for no-slip), got {friction}")
+        if wall is not None and friction > 0:
+            raise ValueError("a compliant wall is frictionless here: give friction = 0 with a wall law")
+        self.wall = wall
+        self.law_q = wp.array(wall.pressure if wall else np.zeros(1), dtype=f64, device=device)
+        self.law_psi = wp.array(wall.energy if wall else np.zeros(1), dtype=f64, device=device)
+        self.law_step = float(wall.step) if wall else 1.0
         self.mesh, self.collider, self.device = mesh, collider, device
         self.friction = friction
         self.no_slip = int(np.isinf(friction))
         self.nodes_np = np.arange(mesh.n_nodes) if nodes is None else np.asarray(nodes, int).ravel()
         self.nodes = wp.array(self.nodes_np, dtype=int, device=device)
         m = len(self.nodes_np)
+        if wall is not None:  # the nodal coefficient is the node's area, updated at each commit
+            stiffness = mesh.nodal_areas()[self.nodes_np]
         self.k_np = np.broadcast_to(np.asarray(stiffness, float), (m,)).copy()
         self.k = wp.array(self.k_np, dtype=f64, device=device)
         self.set_history(None)
@@ -120,6 +155,8 @@ class ContactTerm:
     def calibrate(self, x: np.ndarray, pressure: float, penetration: float) -> None:
         """Set kᵢ so that a contact pressure ``pressure`` (Pa) on the current nodal area gives
         half the allowed ``penetration`` (m)."""
+        if self.wall is not None:
+            raise ValueError("a compliant wall sets its own stiffness: calibrate only rigid contact")
         if penetration <= 0 or not np.isfinite(penetration):
             raise ValueError(f"allowed penetration must be positive, got {penetration}")
         area = self.mesh.nodal_areas(x)[self.nodes_np]
@@ -163,8 +200,18 @@ class ContactTerm:
         d, n = self.collider.query(p)
         k = self.k_np
         touching = d < 0.0
-        fn = np.where(touching, -k * d, 0.0)
         changed = 0.0
+        if self.wall is not None:
+            # the wall pushes on the balloon's current area: lag the nodal areas like the
+            # friction state, so a converged step has them consistent with its shape
+            area = self.mesh.nodal_areas(x)[self.nodes_np]
+            if touching.any():
+                changed = float(np.max(np.abs(area - k)[touching]) / np.max(area[touching]))
+            self.k_np = area
+            self.k = wp.array(area, dtype=f64, device=self.device)
+            k = area
+        fn = np.where(touching, -k * d, 0.0) if self.wall is None else \
+            np.where(touching, k * self.wall.pressure_at(np.maximum(-d, 0.0)), 0.0)
         if self.friction > 0:
             body = p - self.collider.offset
             new = touching & (h["anchored"] == 0)
@@ -210,7 +257,7 @@ class ContactTerm:
     # ---- energy terms ---------------------------------------------------------------
     def _inputs(self, x):
         return [x, self.nodes, self.collider.params, self.k, self.cap, self.no_slip, self.anchored,
-                self.anchor, self.anchor_n]
+                self.anchor, self.anchor_n, self.law_q, self.law_psi, f64(self.law_step)]
 
     def add_forces(self, x: wp.array, f: wp.array, energy: wp.array) -> None:
         wp.launch(contact_forces_kernel, dim=len(self.nodes_np), inputs=self._inputs(x) + [energy, f],
@@ -251,6 +298,28 @@ class ContactTerm:
     def status(self) -> np.ndarray:
         """Per contact node: 0 free, 1 stick, 2 slip (frictionless contact counts as slip)."""
         return self._history["status"].copy()
+
+
+class WallLaw:
+    """A compliant wall: contact pressure q(δ) (Pa) at penetration δ (m), sampled at
+    δ = 0, step, 2 step, …; linear between samples and past the last.  The contact energy
+    of a node is its area times Ψ(δ) = ∫ q dδ, so the wall's reaction is exactly the
+    gradient of an energy like every other term."""
+
+    def __init__(self, step: float, pressure):
+        q = np.asarray(pressure, float)
+        if not (np.isfinite(step) and step > 0) or q.ndim != 1 or len(q) < 2:
+            raise ValueError("a wall law needs a positive step and at least two pressure samples")
+        if q[0] != 0.0 or np.any(np.diff(q) < 0) or not np.all(np.isfinite(q)):
+            raise ValueError("wall pressure must start at 0 and not decrease with penetration")
+        self.step, self.pressure = float(step), q
+        self.energy = np.concatenate([[0.0], np.cumsum(0.5 * (q[1:] + q[:-1]) * step)])
+
+    def pressure_at(self, delta):
+        delta = np.asarray(delta, float)
+        j = np.minimum((delta / self.step).astype(int), len(self.pressure) - 2)
+        t = delta - j * self.step
+        return self.pressure[j] + (self.pressure[j + 1] - self.pressure[j]) / self.step * t
 
 
 def initial_penetration(model, state) -> None:

@@ -12,6 +12,8 @@ times; the sub-steps are not recorded, only the scheduled loads are.
 
 from __future__ import annotations
 
+from functools import partial
+
 from typing import Callable
 
 import numpy as np
@@ -29,6 +31,18 @@ class StepFailed(RuntimeError):
 
 
 CONTROLS = ("pressure", "volume", "displacement")
+
+
+def _relaxed_newton(model, state, *, tol, relax_iter, **kw):
+    """Newton; where it fails, relax with FIRE (robust where the tangent is near singular,
+    as for a stress-free membrane meeting a wall) and polish the result with Newton."""
+    new, ok = SOLVERS["newton"](model, state, tol=tol, **kw)
+    if ok:
+        return new, ok
+    relaxed, _ = SOLVERS["fire"](model, state, tol=1e-4, max_iter=relax_iter, **kw)
+    polished, ok = SOLVERS["newton"](model, relaxed, tol=tol, **kw)
+    polished.iterations += new.iterations + relaxed.iterations
+    return polished, ok
 
 
 def _solve(solver, model, state, control, load, tol, gas, max_lag, lag_tol):
@@ -70,8 +84,13 @@ def _predict(prev: list[State], load: float) -> State | None:
 
 def continuation(model: Model, state: State, control: str, loads, *, solver: str = "newton",
                  tol: float | None = None, max_cutbacks: int = 6, gas=None, max_lag: int = 8,
-                 lag_tol: float = 1e-3, on_step: Callable[[int, State], None] | None = None) -> list[State]:
+                 lag_tol: float = 1e-3, relax_iter: int = 0,
+                 on_step: Callable[[int, State], None] | None = None) -> list[State]:
     """Solve the schedule ``loads`` from ``state``; ``on_step(k, state)`` after each step.
+
+    ``relax_iter`` > 0 (Newton, pressure or volume control): a Newton solve that fails is
+    retried from a FIRE relaxation of at most that many iterations (its iterations are
+    counted).
 
     ``gas`` (a charged :class:`~warpballoon.loads.GasLaw`) closes displacement control;
     without it the pressure stays at ``state.pressure``.
@@ -89,6 +108,8 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}; choose one of {sorted(SOLVERS)}")
     solve = SOLVERS[solver]
+    if relax_iter > 0 and solver == "newton" and control != "displacement":
+        solve = partial(_relaxed_newton, relax_iter=relax_iter)
     tol = tol if tol is not None else (1e-8 if solver == "newton" else 1e-4)
     if model.contacts():
         initial_penetration(model, state)
