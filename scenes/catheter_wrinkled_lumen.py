@@ -226,6 +226,7 @@ def lumped_estimates(p: dict, mat, rows: list[dict], free_rows: list[dict]) -> d
     peri0 = 2.0 * np.pi * r0
     free_p = np.array([r["pressure_Pa"] for r in free_rows])
     free_peri = np.array([r["perimeter_m"] for r in free_rows])
+    law = wall_law(p) if p["tissue"] == "compliant" else None
     out = []
     for r in rows[1:]:
         strains = [r[k] for k in r if k.endswith("deg_strain") and r[k.replace("strain", "contact")]]
@@ -238,10 +239,10 @@ def lumped_estimates(p: dict, mat, rows: list[dict], free_rows: list[dict]) -> d
                 e["E_tiss_estimate_Pa"] = r["pressure_Pa"] / ((peri_cy - peri0) / peri0) - e["E_bal_Pa"]
         if r["min_contact_radius_m"] is not None:
             give = r["min_contact_radius_m"] - (p["mean_radius"] - p["aspect"])
-            if p["tissue"] == "rigid" or give <= 0:
+            if law is None or give <= 0:
                 e["E_tiss_true_Pa"] = np.inf
             else:
-                q = wall_law(p).pressure_at(give)
+                q = law.pressure_at(give)
                 e["E_tiss_true_Pa"] = float(q / (give / p["mean_radius"]))
         out.append(e)
     touched = [r for r in rows[1:] if r["baf"] is not None]
@@ -479,6 +480,27 @@ def sweep_report(out: Path, table: list[dict]) -> None:
     fig.tight_layout()
     fig.savefig(out / "fig7_maxima.png")
     plt.close(fig)
+    (out / "findings.md").write_text(findings(groups))
+
+
+def findings(groups: dict) -> str:
+    """The paper's semi-quantitative findings (section 4.1) checked on every lumen of a sweep."""
+    lines = ["# Seed 001 findings on this sweep", "",
+             "| lumen | max BAF below 2 kPa | BAF falls back (final − 1 < ½ (max − 1)) | thinner → higher max BAF "
+             "| full contact (max CCF ≥ 0.99) |", "|---|---|---|---|---|"]
+    for (wrinkles, aspect, tissue), members in sorted(groups.items()):
+        members = sorted(members, key=lambda m: m[0]["thickness"])
+        res = [m[2] for m in members]
+        num = lambda r, k: float(r[k]) if r.get(k) not in (None, "") else np.nan
+        low = all(num(r, "pressure_at_max_baf_Pa") < 2000 for r in res)
+        back = all(num(r, "final_baf") - 1 < 0.5 * (num(r, "max_baf") - 1) for r in res)
+        peaks = [num(r, "max_baf") for r in res]
+        thinner = all(a > b for a, b in zip(peaks, peaks[1:]))
+        full = [f"{m[0]['thickness'] * 1e6:g} µm" for m, r in zip(members, res) if num(r, "max_ccf") >= 0.99]
+        yes = lambda v: "yes" if v else "no"
+        lines.append(f"| {wrinkles} wrinkles, aspectR {aspect * 1e3:g} mm, {tissue} | {yes(low)} | {yes(back)} | "
+                     f"{yes(thinner)} ({', '.join(f'{v:.4f}' for v in peaks)}) | {', '.join(full) or 'none'} |")
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

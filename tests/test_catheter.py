@@ -74,3 +74,50 @@ def test_bad_input(tmp_path):
         with pytest.raises(ValueError, match=match):
             execute(cwl, [bad], tmp_path, progress=False)
     assert np.all(np.diff(cwl.schedule(resolve(cwl.PARAMETERS, []))) > 0)
+
+
+def test_compliant_round_lumen_balances_balloon_and_wall(tmp_path):
+    """Round balloon in a round compliant lumen: p = p_free_cylinder(λ) + q_wall(δ), with
+    the wall law the HGO bilayer tube's own pressure–radius response."""
+    from warpballoon.materials import Ogden
+    from warpballoon.reference import cylinder_pressure
+
+    sets = ["tissue=compliant", "aspect=0", "n_theta=32", "free_inflation=false", "max_pressure=4000",
+            "growth=1.3", "fine_step=50", "render_at=100"]
+    execute(cwl, sets, tmp_path, progress=False)
+    p = resolve(cwl.PARAMETERS, sets)
+    mat, r0, law = Ogden(p["mu"], p["alpha"]), cwl.balloon_radius(p), cwl.wall_law(p)
+    rows = [r for r in _rows(tmp_path / "observables.csv") if r["pressure_Pa"] >= 100]
+    assert rows[-1]["perimeter_m"] > 1.5 * 2 * np.pi * p["mean_radius"]  # the wall gave way a lot
+    for r in rows:
+        radius = r["perimeter_m"] / (2 * np.pi)
+        predicted = cylinder_pressure(mat, r0, p["thickness"], radius / r0) + law.pressure_at(radius - p["mean_radius"])
+        assert abs(predicted / r["pressure_Pa"] - 1) < 0.01
+
+
+def test_lumped_ring_against_the_bilayer_tube():
+    """The thin dense ring (the lumped law) follows the thick HGO bilayer (eq. 41) at small
+    strain and is stiffer at large stretch, where the thick wall's outer fibres lag."""
+    from warpballoon.reference.hgo import URETHRA_WALLS, bilayer_tube_pressure, ring_pressure
+
+    for wall in URETHRA_WALLS.values():
+        lam = np.array([1.02, 1.1, 1.3, 1.5])
+        ring, tube = ring_pressure(wall, lam), bilayer_tube_pressure(wall, lam)
+        assert np.all(tube > 0) and np.all(np.diff(tube) > 0)
+        assert np.all(np.abs(ring / tube - 1) < 0.08)
+        assert ring_pressure(wall, 3.0) > 2 * bilayer_tube_pressure(wall, 3.0)
+
+
+def test_compliant_tissue_reproduces_the_papers_baf_findings(tmp_path):
+    """Seed 001 section 4.1 with the compliant lumen: the maximum BAF lies in the
+    low-pressure range (< 2 kPa), BAF falls back towards 1 at higher pressure, and the
+    thinner balloon reaches the higher maximum."""
+    peak = {}
+    for h in ("0.5e-6", "1.5e-6"):
+        execute(cwl, ["tissue=compliant", "max_pressure=3000", "growth=1.3", "render_at=100", "n_theta=48",
+                      f"thickness={h}"], tmp_path / h, progress=False)
+        s = json.loads((tmp_path / h / "summary.json").read_text())
+        assert s["pressure_at_max_baf_Pa"] < 2000
+        assert s["final_baf"] - 1 < 0.5 * (s["max_baf"] - 1)
+        peak[h] = s["max_baf"]
+    assert peak["0.5e-6"] > peak["1.5e-6"] > 1.0
