@@ -19,7 +19,6 @@ from warpballoon.materials import PDMS_SYLGARD184, NeoHookean
 from warpballoon.membrane import MembraneTerm
 from warpballoon.mesh import sphere
 
-wp.config.quiet = True
 
 
 def numpy_forces(x, tri, dinv, ah, material):

@@ -24,7 +24,6 @@ from warpballoon.colliders import Plane, WrinkledLumen
 from warpballoon.contact import ContactTerm
 from warpballoon.mesh import cylinder
 
-wp.config.quiet = True
 
 
 def numpy_plane_forces(x, k, z0):
