@@ -14,6 +14,22 @@ strain, axial stretch 1).  The membrane is the balloon's mid-surface, so "outer 
 surface" is that surface.  Frictionless contact (as in the paper) with the rigid lumen
 (``tissue=rigid``, default).
 
+Compliant tissue (``tissue=compliant``) — a lumped model, not a tissue simulation: the
+lumen surface gives way radially under the contact pressure like a Winkler wall, each point
+on its own.  The give δ is the radial gap r_lumen(θ) − ρ, and the wall pressure is the
+pressure–radius response of the paper's HGO bilayer tube at hoop stretch 1 + δ/meanR
+(``wall_law=tube``: dense 250 µm layer and loose tissue out to 4.352 mm, axial pre-stretch
+1.306, fibres at 45°, seed 001 Appendix 2 eqs. 38–41 written as the increment from the
+modelled lumen; :mod:`warpballoon.reference.hgo`).  Its small-strain stiffness is
+2.6 MPa/m for the averaged parameters (Table 2, last row; ``tissue_set=average``) and
+4.5 MPa/m for the stiffer sample 1 (``tissue_set=sample1``), and it stiffens with the
+collagen fibre term: 15 kPa takes the lumen to about three times its radius.
+``wall_law=ring`` uses the dense layer alone as a thin ring in hoop tension
+(k ≈ E t/R²); it follows the thick tube within 8 % up to λθ = 1.5 and is more than twice
+as stiff at λθ = 3 (tests/test_catheter.py).  What the lumped wall leaves out: coupling
+along the wall (a pushed wrinkle tip does not pull its neighbours), the bending stiffness
+of the folds, and the change of the wall's normal as it deforms.
+
 Pressure ramp: ``fine_step`` (10 Pa) steps up to ``fine_until`` (2 kPa), where the balloon is
 compliant, then steps growing by ``growth`` per step to ``max_pressure`` (15 kPa); each
 step converged by Newton with cutbacks; where Newton fails (the nearly stress-free
