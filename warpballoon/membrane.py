@@ -238,14 +238,21 @@ def accumulate_kernel(f: wp.array(dtype=wp.vec3d), f_part: wp.array(dtype=wp.vec
         energy[0] = energy[0] + energy_part[0]
 
 
+def reference_basis(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal in-plane basis (a1 along the first edge, a2) of each reference triangle."""
+    x, t = mesh.vertices, mesh.triangles
+    e1 = x[t[:, 1]] - x[t[:, 0]]
+    n = np.cross(e1, x[t[:, 2]] - x[t[:, 0]])
+    a1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
+    return a1, np.cross(n / np.linalg.norm(n, axis=1, keepdims=True), a1)
+
+
 def reference_frames(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     """Inverse reference edge matrices D⁻¹ (m, 2, 2) and reference areas A0 (m,), m²."""
     x, t = mesh.vertices, mesh.triangles
     e1 = x[t[:, 1]] - x[t[:, 0]]
     e2 = x[t[:, 2]] - x[t[:, 0]]
-    n = np.cross(e1, e2)
-    a1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
-    a2 = np.cross(n / np.linalg.norm(n, axis=1, keepdims=True), a1)
+    a1, a2 = reference_basis(mesh)
     d = np.empty((len(t), 2, 2))
     d[:, 0, 0] = np.sum(e1 * a1, 1)
     d[:, 1, 0] = 0.0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .membrane import principal_stretches
+from .membrane import principal_stretches, reference_basis
 from .model import Model, State
 
 
@@ -114,13 +114,8 @@ def contact_patch_area(mesh, x: np.ndarray, traction: np.ndarray, threshold: flo
 
 def directional_stretches(model: Model, state: State, directions: np.ndarray) -> np.ndarray:
     """Stretch |F e| per triangle along reference unit tangent vectors e (m, 3)."""
-    mesh = model.mesh
-    x0, t = mesh.vertices, mesh.triangles
-    e1 = x0[t[:, 1]] - x0[t[:, 0]]
-    e2 = x0[t[:, 2]] - x0[t[:, 0]]
-    a1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
-    nrm = np.cross(e1, e2)
-    a2 = np.cross(nrm / np.linalg.norm(nrm, axis=1, keepdims=True), a1)
+    t = model.mesh.triangles
+    a1, a2 = reference_basis(model.mesh)
     local = np.stack([np.sum(directions * a1, 1), np.sum(directions * a2, 1)], 1)
     x = state.x
     ds = np.stack([x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]]], axis=2)
