@@ -21,13 +21,12 @@ the results by well under the discretisation error (tests/test_plates.py measure
 
 Resolution: n = 40 divisions of an octant edge, graded towards the pole
 (``pole_grading=0.4``: elements 0.6× as large at the pole, 1.4× at the equator), and a
-contact penalty stiff enough for 0.4 % of the mean element size.  The contact patch is
+contact penalty stiff enough for 0.2 % of the mean element size.  The contact patch is
 then about 7 elements across in radius at 1 cm plate displacement, and the penalty's
 boundary layer at the patch edge (width √(T δ / 2p), δ the allowed penetration: about
-1 mm) lies within an element.  With a uniform mesh and 1 % penetration the located edge
-is biased outwards by up to half a percent of the radius and the force balance misses
-1 % at some steps; with 0.2 % it holds from 0.63 cm on, but the stick–slip iteration at
-μ = 0.1 then fails to converge at 2.75 cm.
+0.7 mm) lies well within an element.  With a uniform mesh and 1 % penetration the located
+edge is biased outwards by up to half a percent of the radius and the force balance
+misses 1 % at some steps.
 
 The contact area is the patch where the contact traction exceeds half the gas pressure
 (:func:`warpballoon.observables.contact_patch_area`), the contact radius √(A/π).
@@ -78,7 +77,7 @@ PARAMETERS = [
     Param("steps", 17, "-", "uniform displacement steps (0.63, 2.13 and 4.25 cm are added)"),
     Param("profile_at", (0.0063, 0.0213, 0.0425), "m", "plate displacements with meridian profiles"),
     Param("plate_start_gap", 0.0, "m", "gap between the plate and the pole before the squeeze"),
-    Param("penetration", 0.004, "-", "allowed penetration as a fraction of the element size"),
+    Param("penetration", 0.002, "-", "allowed penetration as a fraction of the element size"),
     Param("membrane_law", "tension_field", "-", "tension_field (wrinkling relaxation) or plain"),
     Param("bending", False, "-", "add the discrete-shell bending energy (plate stiffness of h)"),
     Param("preinflation_steps", 8, "-", "volume-control steps up to the stretch before contact"),

@@ -49,10 +49,10 @@ def test_frictionless_matches_reference(friction_sweep):
 
 
 def _assert_force_balance(rows):
-    """plate force = pressure × contact area (the traction half-height patch), where the
-    patch spans several elements (d ≥ 1 cm, as for the reference checks)."""
-    checked = [r for r in rows if r["plate_displacement_m"] >= 0.01]
-    assert len(checked) >= 3
+    """plate force = pressure × contact area (the traction half-height patch) at every step
+    of the squeeze."""
+    checked = [r for r in rows if r["plate_displacement_m"] > 0]
+    assert len(checked) >= 5
     for r in checked:
         assert abs(r["force_balance_error"]) < 0.01, r
 

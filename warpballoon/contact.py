@@ -104,18 +104,33 @@ def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=in
                            anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
                            law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, step: wp.float64,
                            hess: wp.array3d(dtype=wp.float64)):
-    """3×3 nodal Hessian by central differences of the exact nodal gradient."""
+    """3×3 nodal Hessian: the normal part by central differences of its exact gradient (its
+    scale is the collider's curvature), the friction part in closed form (its scale, the
+    slip length cap/k, can be far below any difference step)."""
     j = wp.tid()
     i = nodes[j]
     for col in range(3):
         dp = wp.vec3d()
         dp[col] = step
-        ea, ga = node_energy(x[i] + dp, c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j], law_q,
+        ea, ga = node_energy(x[i] + dp, c, k[j], cap[j], no_slip, 0, anchor[j], anchor_n[j], law_q,
                              law_psi, law_step)
-        eb, gb = node_energy(x[i] - dp, c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j], law_q,
+        eb, gb = node_energy(x[i] - dp, c, k[j], cap[j], no_slip, 0, anchor[j], anchor_n[j], law_q,
                              law_psi, law_step)
         for r in range(3):
             hess[j, r, col] = (ga[r] - gb[r]) / (f64(2.0) * step)
+    if anchored[j] == 1:
+        na = anchor_n[j]
+        u = x[i] - c.offset - anchor[j]
+        ut = u - na * wp.dot(u, na)
+        m = wp.length(ut)
+        proj = wp.identity(n=3, dtype=wp.float64) - wp.outer(na, na)
+        h = proj * k[j]
+        if no_slip == 0 and k[j] * m > cap[j]:
+            t = ut / m
+            h = (proj - wp.outer(t, t)) * (cap[j] / m)
+        for r in range(3):
+            for col in range(3):
+                hess[j, r, col] = hess[j, r, col] + h[r, col]
 
 
 class ContactTerm:
