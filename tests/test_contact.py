@@ -73,6 +73,49 @@ def test_friction_sticks_then_slips():
     assert anchor[0] == pytest.approx(0.05 - 0.5 / 100.0)
 
 
+@pytest.mark.parametrize("friction", [0.0, 0.4, np.inf])
+def test_contact_hessian_matches_finite_differences_of_the_forces(rng, friction):
+    """Normal part, stick and slip (away from the stick–slip kink)."""
+    m = cylinder(1.0e-3, 0.4e-3, 24, 3, "full")
+    lumen = WrinkledLumen(1.111e-3, 0.2e-3, 12)
+    x = m.vertices * 1.12 + rng.normal(scale=2e-5, size=m.vertices.shape)
+    term = ContactTerm(m, lumen, friction=friction, stiffness=5e4)
+    term.commit(x)
+    x2 = x + rng.normal(scale=3e-6, size=x.shape)
+    if np.isfinite(friction) and friction > 0:
+        term.commit(x + rng.normal(scale=1e-6, size=x.shape))  # lagged normal forces, some nodes slip
+        assert (term.status == 2).any() or (term.status == 1).any()
+    blocks, nodes = term.hessian_blocks(wp.array(x2, dtype=wp.vec3d))
+    d, _ = lumen.query(x2)
+    worst = 0.0
+    for j in np.flatnonzero(d < 0)[:10]:
+        i = nodes[j, 0]
+        for c in range(3):
+            h = 1e-12
+            xp, xm = x2.copy(), x2.copy()
+            xp[i, c] += h
+            xm[i, c] -= h
+            col = -(_energy_forces(term, xp)[1][i] - _energy_forces(term, xm)[1][i]) / (2 * h)
+            worst = max(worst, np.abs(col - blocks[j][:, c]).max() / np.abs(blocks[j]).max())
+    assert worst < 1e-4
+
+
+def test_hessian_takes_a_branch_on_the_stick_slip_kink():
+    """After a commit a slipping node sits exactly on the kink k·m = cap (its anchor is
+    moved there).  A central difference would average the two branches (k/2 along the
+    slip); the Hessian must take one (k or 0), or Newton converges only linearly."""
+    m = Mesh(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]) * 6e-3, np.array([[0, 1, 2]]))
+    term = ContactTerm(m, Plane((0, 0, 0.0), (0, 0, 1.0), motion=None), friction=0.1, stiffness=8e4, nodes=[0])
+    x = m.vertices.copy()
+    x[0, 2] = -7e-6
+    term.commit(x)
+    x[0, 0] = 2e-6
+    term.commit(x)
+    assert term.status[0] == 2
+    k_tt = term.hessian_blocks(wp.array(x, dtype=wp.vec3d))[0][0][0, 0]
+    assert min(abs(k_tt - 8e4), abs(k_tt)) < 1e-6 * 8e4
+
+
 @pytest.mark.parametrize("material", [NeoHookean(0.3e6), MooneyRivlin(0.9e6, 0.1e6),
                                       make_material("ogden", mu=(0.291e6, 3.4e3, 2.01e-5, -1.15e4),
                                                     alpha=(2.17, 9.06, 34.3, -5.4))])

@@ -104,9 +104,10 @@ def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=in
                            anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
                            law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, step: wp.float64,
                            hess: wp.array3d(dtype=wp.float64)):
-    """3×3 nodal Hessian: the normal part by central differences of its exact gradient (its
-    scale is the collider's curvature), the friction part in closed form (its scale, the
-    slip length cap/k, can be far below any difference step)."""
+    """3×3 nodal Hessian: the normal part by central differences of its exact gradient, the
+    friction part in closed form.  After each commit a slipping node sits exactly on the
+    stick–slip kink k·m = cap; a difference across it would average the branches, and
+    Newton then converges only linearly."""
     j = wp.tid()
     i = nodes[j]
     for col in range(3):
