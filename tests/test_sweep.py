@@ -35,6 +35,7 @@ def test_sweep_runs_the_grid_and_resumes_without_rerunning(tmp_path):
     for folder, stamp in stamps.items():
         assert (out / folder / "summary.json").stat().st_mtime_ns == stamp
     assert (out / "fig7_maxima.png").exists() and (out / "fig5_8wrinkles_rigid.png").exists()
+    assert "8 wrinkles, aspectR 0.1 mm, rigid" in (out / "findings.md").read_text()
     assert len(_table(out / "sweep.csv")) == 3
 
 
