@@ -478,15 +478,20 @@ def sweep_report(out: Path, table: list[dict]) -> None:
         fig.savefig(out / f"fig5_{wrinkles}wrinkles_{tissue}.png")
         plt.close(fig)
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), dpi=120)
+    colours = {}
     for (wrinkles, aspect, tissue), members in sorted(groups.items()):
         members = sorted(members, key=lambda m: m[0]["thickness"])
         th = [m[0]["thickness"] * 1e6 for m in members]
+        colour = colours.setdefault(wrinkles, f"C{len(colours)}")
+        style = "-" if tissue == "compliant" else "--"
         lab = f"{wrinkles} wrinkles, {tissue}"
         get = lambda key: [np.nan if m[2].get(key) in (None, "") else float(m[2][key]) for m in members]
-        axes[0].plot(th, get("max_baf"), "o-", label=lab)
-        axes[1].plot(th, get("max_ccf"), "o-", label=lab)
-        axes[2].plot(th, np.array(get("pressure_at_max_baf_Pa")) / 1e3, "o-", label="BAF, " + lab)
-        axes[2].plot(th, np.array(get("pressure_at_max_ccf_Pa")) / 1e3, "s--", label="CCF, " + lab)
+        axes[0].plot(th, get("max_baf"), "o" + style, color=colour, label=lab)
+        axes[1].plot(th, get("max_ccf"), "o" + style, color=colour, label=lab)
+        axes[2].plot(th, np.array(get("pressure_at_max_baf_Pa")) / 1e3, "o" + style, color=colour,
+                     label="BAF, " + lab)
+        axes[2].plot(th, np.array(get("pressure_at_max_ccf_Pa")) / 1e3, "s" + style, color=colour, mfc="none",
+                     label="CCF, " + lab)
     for ax, name in zip(axes, ("max BAF", "max CCF", "pressure at the maximum [kPa]")):
         ax.set_xlabel("balloon thickness [µm]")
         ax.set_ylabel(name)
