@@ -166,12 +166,16 @@ def wall_law(p: dict, samples: int = 4001, max_stretch: float = 5.0) -> WallLaw:
     return WallLaw(delta[1], law(wall, 1.0 + delta / p["mean_radius"]))
 
 
-def measure(model: Model, contact: ContactTerm, state, ring: np.ndarray) -> dict:
+def nodal_gaps(model: Model, contact: ContactTerm, x: np.ndarray) -> np.ndarray:
+    """Signed gap (m) of every mesh node to the lumen; inf for nodes that are not contact nodes."""
+    gap = np.full(model.n_nodes, np.inf)
+    gap[contact.nodes_np] = contact.gaps(x)[0]
+    return gap
+
+
+def measure(model: Model, state, ring: np.ndarray, nodal_gap: np.ndarray) -> dict:
     """CCF, BAF and the quantities they are made of, for the whole circumference."""
     x = state.x
-    gap, _ = contact.gaps(x)
-    nodal_gap = np.full(model.n_nodes, np.inf)
-    nodal_gap[contact.nodes_np] = gap
     balloon_area = QUARTER * obs.membrane_area(model, state)
     contact_area = QUARTER * obs.level_set_area(x, model.mesh.triangles, -nodal_gap)
     perimeter = QUARTER * obs.cross_section_perimeter(x, ring)
@@ -183,7 +187,7 @@ def measure(model: Model, contact: ContactTerm, state, ring: np.ndarray) -> dict
             "balloon_area_m2": balloon_area, "perimeter_m": perimeter,
             "ideal_perimeter_m": ideal, "min_contact_radius_m": r_min,
             "max_principal_strain": obs.max_principal_strain(model, state),
-            "max_penetration_m": float(max(0.0, -gap.min()))}
+            "max_penetration_m": float(max(0.0, -nodal_gap.min()))}
 
 
 def start_guess(model: Model, mat, p: dict, first_pressure: float, limit: float = np.inf):
@@ -229,20 +233,19 @@ class Sensors:
         return row
 
 
-def lumped_estimates(p: dict, mat, rows: list[dict], free_rows: list[dict]) -> dict:
+def lumped_estimates(p: dict, mat, rows: list[dict], free_rows: list[dict], law: WallLaw | None) -> dict:
     """Seed 001 Appendix 5 from the sensor readings, next to the run's true values.
 
     E_bal (eq. 46) from the free inflation's perimeter at the same pressure; E_tiss (eq. 48,
     P(0) = 0) from the cylinder perimeter through the innermost touching contact sensor;
     the wrinkle depth ω0 (eq. 49, CF = 1, ν = 1/2) from the pressure rise between the first
     touch and the maximum BAF.  True values: the lumped wall's secant modulus at the
-    innermost contact (inf for a rigid lumen) and the wrinkle depth 2 aspectR.
+    innermost contact (inf for a rigid lumen, ``law`` None) and the wrinkle depth 2 aspectR.
     """
     r0 = balloon_radius(p)
     peri0 = 2.0 * np.pi * r0
     free_p = np.array([r["pressure_Pa"] for r in free_rows])
     free_peri = np.array([r["perimeter_m"] for r in free_rows])
-    law = wall_law(p) if p["tissue"] == "compliant" else None
     out = []
     for r in rows[1:]:
         strains = [r[k] for k in r if k.endswith("deg_strain") and r[k.replace("strain", "contact")]]
@@ -314,10 +317,9 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     bar = tqdm(total=len(loads) + 1, desc=f"{NAME} lumen", disable=not progress, leave=False)
 
     def on_step(k, s):
-        row = {"step": k, **measure(model, contact, s, ring), "allowed_penetration_m": allowed,
+        gap = nodal_gaps(model, contact, s.x)
+        row = {"step": k, **measure(model, s, ring, gap), "allowed_penetration_m": allowed,
                "iterations": s.iterations}
-        gap = np.full(model.n_nodes, np.inf)
-        gap[contact.nodes_np] = contact.gaps(s.x)[0]
         reading = sensors.read(s.x, gap < 0.0)
         sensor_writer.write({"step": k, "pressure_Pa": s.pressure, **reading})
         rec.step(row, s)
@@ -337,13 +339,14 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         writer.close()
         sensor_writer.close()
     t_lumen = time.perf_counter() - t1
-    summary = summarize(rows, free_rows)
+    maxima = summarize(rows, free_rows)
+    summary = dict(maxima)
     summary.update({"steps": len(rows) - 1, "iterations": int(sum(r["iterations"] for r in rows[1:])),
                     "wall_time_lumen_s": t_lumen, "wall_time_free_s": t_free,
                     "balloon_radius_m": balloon_radius(p)})
-    _figures(out, p, rows, free_rows, sections, model, lumen)
+    _figures(out, p, rows, free_rows, sections, model, lumen, maxima)
     if free_rows:
-        est = lumped_estimates(p, mat, rows, free_rows)
+        est = lumped_estimates(p, mat, rows, free_rows, contact.wall)
         write_table(out / "lumped_estimates.csv", {k: [np.nan if e[k] is None else e[k] for e in est["table"]]
                                                    for k in est["table"][0]})
         summary.update(wrinkle_depth_estimate_m=est["wrinkle_depth_estimate_m"],
@@ -377,7 +380,7 @@ def summarize(rows: list[dict], free_rows: list[dict]) -> dict:
     return out
 
 
-def _figures(out: Path, p: dict, rows, free_rows, sections, model, lumen) -> None:
+def _figures(out: Path, p: dict, rows, free_rows, sections, model, lumen, maxima: dict) -> None:
     pk = [r["pressure_Pa"] / 1e3 for r in rows]
     label = f"BTh {p['thickness'] * 1e6:g} µm, {p['wrinkles']} wrinkles"
     plot_curves(out / "baf_ccf.png", "inflation pressure [kPa]", "BAF, CCF [-]",
@@ -393,7 +396,7 @@ def _figures(out: Path, p: dict, rows, free_rows, sections, model, lumen) -> Non
                     "Free inflation of the same balloon")
     if sections:
         render_sections(out / "cross_sections.png", sections, model, lumen)
-    write_table(out / "maxima.csv", {k: [v] for k, v in summarize(rows, free_rows).items()})
+    write_table(out / "maxima.csv", {k: [v] for k, v in maxima.items()})
 
 
 def render_sections(path: Path, sections: dict, model: Model, lumen: WrinkledLumen) -> None:
