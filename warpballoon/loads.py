@@ -122,6 +122,8 @@ class PressureTerm(Term):
         self.closure = closure
         self.w = wp.vec3d(*CLOSURES[closure])
         self.tri = wp.array(mesh.triangles + int(first_node), dtype=wp.vec3i, device=device)
+        self._tri_np = mesh.triangles + int(first_node)
+        self._loaded = np.unique(self._tri_np)
         self._vol = wp.zeros(1, dtype=f64, device=device)
 
     @staticmethod
@@ -140,6 +142,12 @@ class PressureTerm(Term):
         self._vol.zero_()
         wp.launch(volume_kernel, dim=len(self.tri), inputs=[x, self.tri, self.w, self._vol], device=self.device)
         return float(self._vol.numpy()[0])
+
+    def mean_nodal_area(self, x: np.ndarray) -> float:
+        """Current loaded area per loaded node, m² (the force scale of the solvers)."""
+        t = self._tri_np
+        area = 0.5 * np.linalg.norm(np.cross(x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]]), axis=1)
+        return float(area.sum() / len(self._loaded))
 
     def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control, history=None) -> None:
         p, k, v = self.penalty(control)

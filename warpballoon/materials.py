@@ -133,3 +133,56 @@ def make_material(name: str, **p) -> Material:
     if name == "ogden":
         return Ogden(p["mu"], p["alpha"])
     raise ValueError(f"unknown material {name!r}; choose neo_hookean, mooney_rivlin or ogden")
+
+
+# ---- soft tissue (seed 001): the incompressible HGO layers of the continuum tissue -------
+@dataclass(frozen=True)
+class HGOLayer:
+    """One Holzapfel–Gasser–Ogden layer: W = c (Ī1 − 3) + Σ k1/(2 k2) [exp(k2 (I4 − 1)²) − 1] over
+    two fibre families at ±β to the axis (fibres in tension only).  Matrix stiffness c,
+    fibre stiffness k1 (Pa), fibre exponent k2 (−), fibre angle β (rad).  The shear
+    modulus is 2c (seed 001 eqs. 39–40: σ = −P + 2cλ² + …)."""
+
+    c: float
+    k1: float
+    k2: float
+    beta: float = np.pi / 4
+
+    @property
+    def shear_modulus(self) -> float:
+        """Small-strain shear modulus of the matrix, 2c (Pa)."""
+        return 2.0 * self.c
+
+    def stress_difference(self, lam_t, lam_z: float):
+        """σθθ − σrr (Pa) of the layer in a tube at hoop stretch λθ and axial stretch λz."""
+        lam_t = np.asarray(lam_t, float)
+        lam_r = 1.0 / (lam_t * lam_z)
+        i4 = lam_t**2 * np.cos(self.beta) ** 2 + lam_z**2 * np.sin(self.beta) ** 2
+        e = np.maximum(i4 - 1.0, 0.0)
+        return 2.0 * self.c * (lam_t**2 - lam_r**2) + 4.0 * self.k1 * lam_t**2 * np.cos(self.beta) ** 2 * e \
+            * np.exp(self.k2 * e**2)
+
+
+@dataclass(frozen=True)
+class UrethraWall:
+    """Seed 001's bilayer: dense layer of thickness ``dense_thickness`` from the lumen
+    (inner radius ``inner_radius``) and loose tissue out to ``outer_radius``, pre-stretched
+    axially by ``axial_stretch``."""
+
+    dense: HGOLayer
+    loose: HGOLayer
+    inner_radius: float = 1.111e-3
+    dense_thickness: float = 0.25e-3
+    outer_radius: float = 4.352e-3
+    axial_stretch: float = 1.306
+
+    @property
+    def shear_modulus(self) -> float:
+        """The dense layer's small-strain shear modulus 2c (Pa), the stiffer of the two."""
+        return self.dense.shear_modulus
+
+
+# seed 001 Table 2 (kPa → Pa): the averaged set of the FEM model and the stiffest sample, no. 1
+URETHRA_AVERAGE = UrethraWall(HGOLayer(3.5735e3, 1.5966e3, 0.1711), HGOLayer(17.180, 7.6762, 0.1711))
+URETHRA_SAMPLE1 = UrethraWall(HGOLayer(6.1164e3, 2.7763e3, 0.1495), HGOLayer(29.406, 13.348, 0.1495))
+URETHRA_WALLS = {"average": URETHRA_AVERAGE, "sample1": URETHRA_SAMPLE1}

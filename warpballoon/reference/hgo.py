@@ -20,48 +20,14 @@ in the paper.  Units: Pa, m.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 
-@dataclass(frozen=True)
-class HGOLayer:
-    """Matrix stiffness c, fibre stiffness k1 (Pa), fibre exponent k2 (−), fibre angle β (rad)."""
+from ..materials import URETHRA_AVERAGE, URETHRA_SAMPLE1, URETHRA_WALLS, HGOLayer, UrethraWall
 
-    c: float
-    k1: float
-    k2: float
-    beta: float = np.pi / 4
-
-    def stress_difference(self, lam_t, lam_z: float):
-        """σθθ − σrr (Pa) of the layer in a tube at hoop stretch λθ and axial stretch λz."""
-        lam_t = np.asarray(lam_t, float)
-        lam_r = 1.0 / (lam_t * lam_z)
-        i4 = lam_t**2 * np.cos(self.beta) ** 2 + lam_z**2 * np.sin(self.beta) ** 2
-        e = np.maximum(i4 - 1.0, 0.0)
-        return 2.0 * self.c * (lam_t**2 - lam_r**2) + 4.0 * self.k1 * lam_t**2 * np.cos(self.beta) ** 2 * e \
-            * np.exp(self.k2 * e**2)
-
-
-@dataclass(frozen=True)
-class UrethraWall:
-    """Seed 001's bilayer: dense layer of thickness ``dense_thickness`` from the lumen
-    (inner radius ``inner_radius``) and loose tissue out to ``outer_radius``, pre-stretched
-    axially by ``axial_stretch``."""
-
-    dense: HGOLayer
-    loose: HGOLayer
-    inner_radius: float = 1.111e-3
-    dense_thickness: float = 0.25e-3
-    outer_radius: float = 4.352e-3
-    axial_stretch: float = 1.306
-
-
-# seed 001 Table 2 (kPa → Pa): the averaged set of the FEM model and the stiffest sample, no. 1
-URETHRA_AVERAGE = UrethraWall(HGOLayer(3.5735e3, 1.5966e3, 0.1711), HGOLayer(17.180, 7.6762, 0.1711))
-URETHRA_SAMPLE1 = UrethraWall(HGOLayer(6.1164e3, 2.7763e3, 0.1495), HGOLayer(29.406, 13.348, 0.1495))
-URETHRA_WALLS = {"average": URETHRA_AVERAGE, "sample1": URETHRA_SAMPLE1}
+__all__ = ["HGOLayer", "UrethraWall", "URETHRA_AVERAGE", "URETHRA_SAMPLE1", "URETHRA_WALLS", "tube_pressure",
+           "prestretched_lumen_radius", "tube_radius_at", "bilayer_tube_pressure", "ring_pressure",
+           "ring_stiffness"]
 
 
 def _tube_pressure_absolute(wall: UrethraWall, lam_in: float, n: int = 400) -> float:
@@ -81,8 +47,59 @@ def _tube_pressure_absolute(wall: UrethraWall, lam_in: float, n: int = 400) -> f
     return float(total)
 
 
+def _layer_integral(layer: HGOLayer, lz: float, r_in: float, big_r_in: float, lo: float, hi: float,
+                    n: int) -> float:
+    """∫ (σθθ − σrr)/r dr over the deformed image of reference radii [lo, hi] (Gauss–Legendre
+    in the reference radius; the integrand is smooth within a layer)."""
+    t, w = np.polynomial.legendre.leggauss(n)
+    big_r = 0.5 * (hi - lo) * t + 0.5 * (hi + lo)
+    r = np.sqrt(r_in**2 + (big_r**2 - big_r_in**2) / lz)
+    return float(0.5 * (hi - lo) * np.sum(w * layer.stress_difference(r / big_r, lz) / r * big_r / (lz * r)))
+
+
+def tube_pressure(wall: UrethraWall, r_in, n: int = 64) -> np.ndarray:
+    """Lumen pressure (Pa) of the exact bilayer tube (eq. 41) at deformed inner radius
+    ``r_in`` (m), at the wall's axial stretch λz, outer surface free.
+
+    The reference (ex-vivo) geometry is the wall's: lumen ``inner_radius``, dense layer
+    ``dense_thickness``, outer ``outer_radius``; incompressibility maps reference radius R
+    to r² = r_in² + (R² − R_in²)/λz.  p = 0 at :func:`prestretched_lumen_radius`.
+    """
+    lz, r0 = wall.axial_stretch, wall.inner_radius
+    rb = r0 + wall.dense_thickness
+    vals = [_layer_integral(wall.dense, lz, v, r0, r0, rb, n) + _layer_integral(wall.loose, lz, v, r0, rb,
+                                                                               wall.outer_radius, n)
+            for v in np.atleast_1d(np.asarray(r_in, float))]
+    return np.array(vals)
+
+
+def prestretched_lumen_radius(wall: UrethraWall) -> float:
+    """Inner radius (m) of the round tube after the axial pre-stretch λz with both surfaces
+    free: the root of p(r_in) = 0.  Below R_in/√λz (the isotropic matrix's answer), because
+    fibres stretched by λz (I4 = cos²β λθ² + sin²β λz² > 1) pull in the hoop direction."""
+    from scipy.optimize import brentq
+
+    upper = wall.inner_radius / np.sqrt(wall.axial_stretch)
+    return float(brentq(lambda r: tube_pressure(wall, r)[0], 0.2 * upper, upper, xtol=1e-15, rtol=1e-14))
+
+
+def tube_radius_at(wall: UrethraWall, pressure: float) -> float:
+    """Deformed inner radius (m) of the exact tube at lumen pressure ``pressure`` (Pa, ≥ 0)."""
+    from scipy.optimize import brentq
+
+    r_pre = prestretched_lumen_radius(wall)
+    if pressure <= 0.0:
+        return r_pre
+    hi = 2.0 * r_pre
+    while tube_pressure(wall, hi)[0] < pressure:
+        hi *= 2.0
+    return float(brentq(lambda r: tube_pressure(wall, r)[0] - pressure, r_pre, hi, xtol=1e-15, rtol=1e-14))
+
+
 def bilayer_tube_pressure(wall: UrethraWall, lam_in) -> np.ndarray:
-    """Lumen pressure increment (Pa) of the thick bilayer tube (eq. 41) at inner hoop stretch λθ."""
+    """Lumen pressure increment (Pa) of the thick bilayer tube (eq. 41) at inner hoop stretch λθ,
+    written from the modelled lumen at λθ = 1 (the lumped wall's approximation: the exact
+    pre-stretched state is :func:`prestretched_lumen_radius`, :func:`tube_pressure`)."""
     lam = np.atleast_1d(np.asarray(lam_in, float))
     p0 = _tube_pressure_absolute(wall, 1.0)
     return np.array([_tube_pressure_absolute(wall, v) - p0 for v in lam])
