@@ -258,32 +258,41 @@ def disk(radius: float, n_rings: int, sector: str = "full") -> Mesh:
     x[:, :2] = pts
     x = _snap_to_planes(x, radius)
     sets = {"rim": rings[-1][0], "pole": np.array([0])}
-    if not full:
+    if sector == "quarter":
         sets["symmetry_x"] = np.flatnonzero(x[:, 0] == 0.0)
         sets["symmetry_y"] = np.flatnonzero(x[:, 1] == 0.0)
+    if sector == "sector":
+        sets["symmetry_0"] = np.arange(n_z + 1)
+        sets["symmetry_1"] = n_theta * (n_z + 1) + np.arange(n_z + 1)
     return Mesh(x, tris, sets)
 
 
-def cylinder(radius: float, length: float, n_theta: int, n_z: int, sector: str = "quarter") -> Mesh:
+def cylinder(radius: float, length: float, n_theta: int, n_z: int, sector: str = "quarter",
+             angle: float | None = None) -> Mesh:
     """Open cylinder segment around the z axis, 0 <= z <= length, normals outward.
 
-    ``sector``: ``"quarter"`` (x >= 0, y >= 0, symmetry planes x = 0 and y = 0) or
-    ``"full"``.  Diagonals alternate so that the mesh has no preferred handedness.
-    Node sets: ``end_0`` (z = 0), ``end_1`` (z = length), ``symmetry_x``, ``symmetry_y``.
+    ``sector``: ``"quarter"`` (x >= 0, y >= 0, symmetry planes x = 0 and y = 0),
+    ``"full"``, or ``"sector"``: 0 <= θ <= ``angle`` (rad), symmetry planes θ = 0 and
+    θ = angle.  Diagonals alternate so that the mesh has no preferred handedness.
+    Node sets: ``end_0`` (z = 0), ``end_1`` (z = length), ``symmetry_x``, ``symmetry_y``
+    (quarter), ``symmetry_0``, ``symmetry_1`` (sector).
     """
     if min(n_theta, n_z) < 1:
         raise ValueError("cylinder n_theta and n_z must be >= 1")
     if radius <= 0 or length <= 0:
         raise ValueError("cylinder radius and length must be positive")
-    if sector not in ("full", "quarter"):
-        raise ValueError(f"cylinder sector must be 'full' or 'quarter', got {sector!r}")
+    if sector not in ("full", "quarter", "sector"):
+        raise ValueError(f"cylinder sector must be 'full', 'quarter' or 'sector', got {sector!r}")
+    if sector == "sector" and not (angle is not None and 0 < angle < 2 * np.pi):
+        raise ValueError(f"a cylinder sector needs an angle in (0, 2π) rad, got {angle}")
     full = sector == "full"
     nt = n_theta if full else n_theta + 1
-    ang = np.linspace(0, 2 * np.pi if full else 0.5 * np.pi, n_theta + 1)[:nt]
+    end = {"full": 2 * np.pi, "quarter": 0.5 * np.pi, "sector": angle}[sector]
+    ang = np.linspace(0, end, n_theta + 1)[:nt]
     z = np.linspace(0.0, length, n_z + 1)
     A, Z = np.meshgrid(ang, z, indexing="ij")
     c, s = np.cos(A), np.sin(A)
-    if not full:
+    if sector == "quarter":
         c[-1] = 0.0
     x = np.stack([radius * c, radius * s, Z], -1).reshape(-1, 3)
     node = lambda i, j: (i % nt) * (n_z + 1) + j  # noqa: E731
@@ -297,9 +306,12 @@ def cylinder(radius: float, length: float, n_theta: int, n_z: int, sector: str =
                 tris += [(a, b, d), (b, cc, d)]
     x = _snap_to_planes(x, radius)
     sets = {"end_0": np.flatnonzero(x[:, 2] == 0.0), "end_1": np.flatnonzero(x[:, 2] == length)}
-    if not full:
+    if sector == "quarter":
         sets["symmetry_x"] = np.flatnonzero(x[:, 0] == 0.0)
         sets["symmetry_y"] = np.flatnonzero(x[:, 1] == 0.0)
+    if sector == "sector":
+        sets["symmetry_0"] = np.arange(n_z + 1)
+        sets["symmetry_1"] = n_theta * (n_z + 1) + np.arange(n_z + 1)
     return Mesh(x, np.array(tris), sets)
 
 

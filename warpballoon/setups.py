@@ -77,20 +77,48 @@ def clamped_disk_model(radius: float, thickness: float, material: Material, n_ri
 
 def tube_model(radius: float, thickness: float, material: Material, length: float, n_theta: int, n_z: int,
                axial_stretch: float = 1.0, model_kind: str = "membrane", threads: int | None = None,
-               extra_terms=()) -> Model:
-    """Quarter of a long tube at fixed axial stretch: its ends slide on planes z = const.
+               extra_terms=(), sector_angle: float | None = None) -> Model:
+    """Quarter of a long tube (or the sector 0 ≤ θ ≤ ``sector_angle``, rad) at fixed axial
+    stretch: its ends slide on planes z = const, its long edges on the symmetry planes.
 
     The mesh is built at the stretched length, and the membrane's reference geometry at
     the unstretched one, so the tube starts pre-stretched axially by ``axial_stretch``.
     """
-    m = meshes.cylinder(radius, length, n_theta, n_z, "quarter")
-    bc = BoundaryConditions(m.n_nodes)
-    for name in ("end_0", "end_1"):
-        bc.plane(m.node_sets[name], (0.0, 0.0, 1.0))
-    bc.plane(m.node_sets["symmetry_x"], (1.0, 0.0, 0.0))
-    bc.plane(m.node_sets["symmetry_y"], (0.0, 1.0, 0.0))
+    m = tube_mesh(radius, length, n_theta, n_z, sector_angle)
     return Model(Body("membrane", m, material, thickness),
-                 [_elastic(m, material, thickness, model_kind, threads), *extra_terms], bc, PressureTerm(m, "tube_z"))
+                 [_elastic(m, material, thickness, model_kind, threads), *extra_terms], tube_conditions(m),
+                 PressureTerm(m, "tube_z"))
+
+
+def tube_mesh(radius: float, length: float, n_theta: int, n_z: int, sector_angle: float | None = None):
+    """The quarter (``sector_angle`` None) or sector tube mesh of :func:`tube_model`."""
+    if sector_angle is None:
+        return meshes.cylinder(radius, length, n_theta, n_z, "quarter")
+    return meshes.cylinder(radius, length, n_theta, n_z, "sector", sector_angle)
+
+
+def tube_conditions(m, bc: BoundaryConditions | None = None, first: int = 0) -> BoundaryConditions:
+    """Ends on planes z = const and long edges on the symmetry planes through the axis, for
+    a tube mesh whose node 0 is global node ``first`` of ``bc``."""
+    bc = bc or BoundaryConditions(m.n_nodes)
+    for name in ("end_0", "end_1"):
+        bc.plane(m.node_sets[name] + first, (0.0, 0.0, 1.0))
+    for name, normal in symmetry_planes(m).items():
+        bc.plane(m.node_sets[name] + first, normal)
+    return bc
+
+
+def symmetry_planes(m) -> dict:
+    """Normal of each symmetry plane through the z axis, by node-set name (the plane's
+    direction from the mesh's own nodes on it)."""
+    out = {}
+    for name in ("symmetry_x", "symmetry_y", "symmetry_0", "symmetry_1"):
+        if name in m.node_sets:
+            p = m.vertices[m.node_sets[name]][:, :2]
+            d = p[np.argmax(np.linalg.norm(p, axis=1))]
+            d = d / np.linalg.norm(d)
+            out[name] = (-d[1], d[0], 0.0)
+    return out
 
 
 def stretched_start(model: Model, axial_stretch: float) -> np.ndarray:

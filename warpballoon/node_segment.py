@@ -1,0 +1,193 @@
+"""Frictionless two-body contact: the nodes of one body (the balloon) against a deforming
+boundary polyline of another (the tissue's lumen), node to segment, in the cross-section
+plane.  SI units: m, N, J, Pa/m.
+
+For slave node s and master segment (a, b) with d = b − a, the signed gap is
+
+    g = (d × (s − a)) / |d|          (positive on the free side, left of a → b),
+
+and the penalty energy is ½ k A_s ⟨−g⟩² with A_s the slave's tributary area (m²) and k
+(Pa/m) the normal stiffness: a contact pressure q penetrates by q / k, so k is set from
+the largest pressure and the allowed penetration.  g is translation and rotation
+invariant, so the forces on slave and master are equal and opposite and carry no moment.
+The closest feature (a segment's interior, or a vertex, where g is the signed distance
+to the vertex) is found again at every evaluation (contact detection against the
+deformed boundary at every Newton iteration); a slave farther than ``cutoff`` from the
+polyline is not in contact.  The first and last segments are extended past the symmetry
+planes that bound the polyline.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .membrane import accumulate_kernel
+from .model import Term
+
+f64 = wp.float64
+_E = np.array([[0.0, 1.0], [-1.0, 0.0]])   # ∂²(u × v)/∂u∂v
+
+
+class SegmentContactTerm(Term):
+    """Penalty contact of ``slaves`` (global node numbers, tributary areas ``areas`` m²)
+    against the ordered polyline ``masters`` (global node numbers), stiffness ``stiffness``
+    (Pa/m).  The free side is on the left of the polyline's direction."""
+
+    name = "two_body_contact"
+
+    def __init__(self, slaves, areas, masters, stiffness: float, cutoff: float, name: str = "two_body_contact"):
+        if not stiffness > 0 or not cutoff > 0:
+            raise ValueError("contact stiffness and cutoff must be positive")
+        self.slaves, self.masters = np.asarray(slaves, int), np.asarray(masters, int)
+        self.areas = np.asarray(areas, float)
+        self.stiffness, self.cutoff, self.name = float(stiffness), float(cutoff), name
+
+    # ---- detection ----------------------------------------------------------------
+    def pairs(self, x: np.ndarray):
+        """Closest feature of the polyline for every slave: (segment index, gap g (m), kind)
+        with kind 0 for the segment's interior, 1 for its start vertex a, 2 for its end b
+        (−1, +inf, 0 where nothing lies within the cutoff).  The gap is the signed
+        distance: its sign at a vertex is that of the vertex's pseudo-normal (the mean of
+        its segments' normals)."""
+        s = x[self.slaves][:, :2]
+        pts = x[self.masters][:, :2]
+        a, b = pts[:-1], pts[1:]
+        d = b - a
+        length2 = np.sum(d * d, axis=1)
+        w = s[:, None, :] - a[None]
+        xi = np.einsum("sek,ek->se", w, d) / length2
+        lo = np.zeros(len(d))
+        hi = np.ones(len(d))
+        lo[0], hi[-1] = -np.inf, np.inf                       # extended past the symmetry planes
+        xc = np.clip(xi, lo, hi)
+        diff = w - xc[..., None] * d[None]
+        dist = np.linalg.norm(diff, axis=2)
+        dist = np.where(dist <= self.cutoff, dist, np.inf)
+        rows = np.arange(len(s))
+        seg = np.argmin(dist, axis=1)
+        dmin = dist[rows, seg]
+        xs = xc[rows, seg]
+        kind = np.where(xs <= 0.0, 1, np.where(xs >= 1.0, 2, 0))
+        kind[(seg == 0) & (xs <= 0.0)] = 0
+        kind[(seg == len(d) - 1) & (xs >= 1.0)] = 0
+        normal = np.stack([-d[:, 1], d[:, 0]], -1) / np.sqrt(length2)[:, None]
+        vn = np.zeros_like(pts)                                # pseudo-normals of the vertices
+        vn[:-1] += normal
+        vn[1:] += normal
+        side = np.einsum("sk,sk->s", diff[rows, seg], normal[seg])
+        vertex = np.where(kind == 1, seg, seg + 1)
+        side_v = np.einsum("sk,sk->s", diff[rows, seg], vn[vertex])
+        gap = np.where(kind == 0, np.sign(side), np.sign(side_v)) * dmin
+        none = ~np.isfinite(dmin)
+        seg[none], gap[none], kind[none] = -1, np.inf, 0
+        return seg, gap, kind
+
+    def gaps(self, x: np.ndarray) -> np.ndarray:
+        return self.pairs(x)[1]
+
+    def _kinematics(self, x: np.ndarray, active: np.ndarray, seg: np.ndarray, kind: np.ndarray, gap: np.ndarray):
+        """g, ∇g (m, 6) and ∇²g (m, 6, 6) over (s, a, b) in the plane for the active slaves."""
+        g, dg, hg = self._segment_kinematics(x, active, seg)
+        vert = np.flatnonzero(kind > 0)
+        if len(vert):
+            s = x[self.slaves[active[vert]]][:, :2]
+            node = self.masters[seg[vert] + (kind[vert] - 1)]
+            v = s - x[node][:, :2]
+            r = np.linalg.norm(v, axis=1)
+            sign = np.sign(gap[vert])
+            u = v / r[:, None]
+            col = 2 * kind[vert]                                   # 2 for a, 4 for b
+            dg[vert] = 0.0
+            hg[vert] = 0.0
+            g[vert] = sign * r
+            m = sign[:, None, None] * (np.eye(2)[None] - np.einsum("ei,ej->eij", u, u)) / r[:, None, None]
+            for e, c in enumerate(col):
+                k = vert[e]
+                dg[k, 0:2] = sign[e] * u[e]
+                dg[k, c:c + 2] = -sign[e] * u[e]
+                hg[k, 0:2, 0:2] = m[e]
+                hg[k, c:c + 2, c:c + 2] = m[e]
+                hg[k, 0:2, c:c + 2] = -m[e]
+                hg[k, c:c + 2, 0:2] = -m[e]
+        return g, dg, hg
+
+    def _segment_kinematics(self, x: np.ndarray, active: np.ndarray, seg: np.ndarray):
+        s = x[self.slaves[active]][:, :2]
+        a = x[self.masters[seg]][:, :2]
+        b = x[self.masters[seg + 1]][:, :2]
+        d, w = b - a, s - a
+        perp = lambda v: np.stack([-v[:, 1], v[:, 0]], -1)  # noqa: E731
+        n_num = d[:, 0] * w[:, 1] - d[:, 1] * w[:, 0]
+        length = np.linalg.norm(d, axis=1)
+        dn = np.concatenate([perp(d), -perp(b - s), -perp(w)], 1)       # ∂N/∂(s, a, b)
+        t = d / length[:, None]
+        dl = np.concatenate([np.zeros_like(t), -t, t], 1)                # ∂|d|/∂(s, a, b)
+        g = n_num / length
+        dg = dn / length[:, None] - (n_num / length**2)[:, None] * dl
+        hn = np.zeros((6, 6))  # N = b × s − b × a − a × s
+        blocks = {(2, 0): _E, (2, 1): -_E, (1, 0): -_E}
+        for (i, j), m in blocks.items():
+            hn[2 * i:2 * i + 2, 2 * j:2 * j + 2] += m
+            hn[2 * j:2 * j + 2, 2 * i:2 * i + 2] += m.T
+        m_l = (np.eye(2)[None] - np.einsum("ei,ej->eij", t, t)) / length[:, None, None]
+        hl = np.zeros((len(g), 6, 6))
+        for i, si in ((1, 1.0), (2, -1.0)):
+            for j, sj in ((1, 1.0), (2, -1.0)):
+                hl[:, 2 * i:2 * i + 2, 2 * j:2 * j + 2] = si * sj * m_l
+        outer = lambda u, v: np.einsum("ei,ej->eij", u, v)  # noqa: E731
+        hg = (hn[None] / length[:, None, None] - (outer(dn, dl) + outer(dl, dn)) / (length**2)[:, None, None]
+              - (n_num / length**2)[:, None, None] * hl + (2.0 * n_num / length**3)[:, None, None] * outer(dl, dl))
+        return g, dg, hg
+
+    def _active(self, x: np.ndarray):
+        seg, gap, kind = self.pairs(x)
+        active = np.flatnonzero((seg >= 0) & (gap < 0.0))
+        return active, seg, kind, gap
+
+    # ---- the Term protocol ----------------------------------------------------------
+    def energy_gradient(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """Energy (J) and its gradient (n, 3) at positions x."""
+        active, seg, kind, gap = self._active(x)
+        grad = np.zeros((len(x), 3))
+        if len(active) == 0:
+            return 0.0, grad
+        g, dg, _ = self._kinematics(x, active, seg[active], kind[active], gap[active])
+        ka = self.stiffness * self.areas[active]
+        nodes = np.stack([self.slaves[active], self.masters[seg[active]], self.masters[seg[active] + 1]], 1)
+        np.add.at(grad, (nodes.ravel(), slice(0, 2)), ((ka * g)[:, None] * dg).reshape(-1, 2))
+        return float(0.5 * np.sum(ka * g * g)), grad
+
+    def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control=None, history=None) -> None:
+        e, grad = self.energy_gradient(x.numpy())
+        wp.launch(accumulate_kernel, dim=len(f),
+                  inputs=[f, wp.array(-grad, dtype=wp.vec3d, device=x.device), energy,
+                          wp.array([e], dtype=f64, device=x.device)], device=x.device)
+
+    def hessian_blocks(self, x: wp.array, control=None, history=None) -> tuple[np.ndarray, np.ndarray]:
+        """One 9×9 block per slave on (slave, a, b) of its closest segment (zero when it does
+        not touch), k A (∇g ∇gᵀ + g ∇²g) where it does."""
+        xn = x.numpy()
+        seg, gap, kind = self.pairs(xn)
+        seg_all = np.where(seg >= 0, seg, self._nearest_by_angle(xn))
+        nodes = np.stack([self.slaves, self.masters[seg_all], self.masters[seg_all + 1]], 1)
+        blocks = np.zeros((len(self.slaves), 9, 9))
+        active = np.flatnonzero((seg >= 0) & (gap < 0.0))
+        if len(active):
+            g, dg, hg = self._kinematics(xn, active, seg[active], kind[active], gap[active])
+            ka = self.stiffness * self.areas[active]
+            h2 = ka[:, None, None] * (np.einsum("ei,ej->eij", dg, dg) + g[:, None, None] * hg)
+            idx = np.array([0, 1, 3, 4, 6, 7])
+            blocks[np.ix_(active, idx, idx)] = h2
+        return blocks, nodes
+
+    def _nearest_by_angle(self, x: np.ndarray) -> np.ndarray:
+        """The segment whose polar-angle range holds each slave (the pattern's partner when
+        no segment is close)."""
+        th_m = np.arctan2(x[self.masters][:, 1], x[self.masters][:, 0])
+        th_s = np.arctan2(x[self.slaves][:, 1], x[self.slaves][:, 0])
+        return np.clip(np.searchsorted(th_m, th_s) - 1, 0, len(self.masters) - 2)
+
+    def nodal_forces(self, x: np.ndarray) -> np.ndarray:
+        """Contact forces (n, 3) N on every node (slaves and masters)."""
+        return -self.energy_gradient(x)[1]
