@@ -53,6 +53,7 @@ modelled segment length.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -60,12 +61,15 @@ import numpy as np
 from tqdm import tqdm
 
 from warpballoon import observables as obs
+from functools import lru_cache
+
+from warpballoon import solid, vessel
 from warpballoon.colliders import WrinkledLumen
 from warpballoon.contact import ContactTerm, WallLaw
 from warpballoon.io import ObservablesCSV, RunRecorder, write_table
 from warpballoon.materials import Ogden
 from warpballoon.model import Model
-from warpballoon.plots import plot_curves
+from warpballoon.plots import plot_curves, render_cross_sections
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.reference.hgo import URETHRA_WALLS, bilayer_tube_pressure, ring_pressure
 from warpballoon.scene import Param, script_main
@@ -89,8 +93,14 @@ PARAMETERS = [
     Param("fine_until", 2e3, "Pa", "end of the compliant range"),
     Param("growth", 1.1, "-", "step growth factor above fine_until"),
     Param("penetration", 0.01, "-", "allowed penetration as a fraction of the element size (rigid)"),
-    Param("tissue", "rigid", "-", "rigid, or compliant (lumped HGO wall, see the module notes)"),
+    Param("tissue", "rigid", "-", "rigid, compliant (lumped HGO wall) or continuum (HGO bilayer solid), see the notes"),
     Param("tissue_set", "average", "-", "HGO parameters: average (seed 001 Table 2 last row) or sample1"),
+    Param("axial_stretch", 1.306, "-", "continuum tissue: axial pre-stretch λz from the ex-vivo state"),
+    Param("dense_thickness", 0.25e-3, "m", "continuum tissue: dense (urethral) layer thickness"),
+    Param("outer_radius", 4.352e-3, "m", "continuum tissue: outer radius (ex vivo)"),
+    Param("tissue_dense_elements", 4, "-", "continuum tissue: elements across the dense layer"),
+    Param("tissue_loose_elements", 12, "-", "continuum tissue: elements across the loose layer (graded)"),
+    Param("bulk_modulus", 50e6, "Pa", "continuum tissue: mean-dilatation penalty κ (J − 1 ≈ −p/κ)"),
     Param("wall_law", "tube", "-", "compliant wall law: tube (thick HGO bilayer, eq. 41) or ring (dense ring)"),
     Param("render_at", (100.0, 300.0, 500.0, 700.0), "Pa", "pressures of the cross-section renders"),
     Param("sensor_angles", (0.0, 7.5, 15.0, 22.5, 30.0, 37.5, 45.0, 52.5, 60.0, 67.5, 75.0, 82.5, 90.0), "deg",
@@ -107,10 +117,27 @@ def check(p: dict) -> None:
             raise ValueError(f"{key} must be positive, got {p[key]}")
     if not 0 <= p["aspect"] < p["mean_radius"] - p["distance"]:
         raise ValueError(f"aspect must lie in [0, mean_radius - distance), got {p['aspect']} m")
-    if p["wrinkles"] < 4 or p["wrinkles"] % 4:
+    if p["tissue"] not in ("rigid", "compliant", "continuum"):
+        raise ValueError(f"tissue must be rigid, compliant or continuum, got {p['tissue']!r}")
+    if p["tissue"] == "continuum":
+        if p["wrinkles"] < 2 and p["aspect"] > 0:
+            raise ValueError(f"wrinkles must be >= 2 (or aspect = 0 for a round lumen), got {p['wrinkles']}")
+        if not p["axial_stretch"] > 0:
+            raise ValueError(f"axial_stretch must be positive, got {p['axial_stretch']}")
+        if not p["dense_thickness"] > 0 or not p["bulk_modulus"] > 0:
+            raise ValueError("dense_thickness and bulk_modulus must be positive")
+        if not p["outer_radius"] > p["mean_radius"] + p["aspect"] + p["dense_thickness"]:
+            raise ValueError(f"outer_radius {p['outer_radius']} m lies inside the dense layer (its outer edge "
+                             f"reaches {p['mean_radius'] + p['aspect'] + p['dense_thickness']} m)")
+        if p["aspect"] >= p["dense_thickness"]:
+            raise ValueError(f"aspect {p['aspect']} m exceeds the dense layer ({p['dense_thickness']} m): the "
+                             f"folds would reach through it (the lumen r(θ) > 0 is a polar curve and cannot "
+                             f"cross itself while aspect < mean_radius - distance)")
+        for key in ("tissue_dense_elements", "tissue_loose_elements"):
+            if int(p[key]) < 1:
+                raise ValueError(f"{key} must be >= 1, got {p[key]}")
+    elif p["wrinkles"] < 4 or p["wrinkles"] % 4:
         raise ValueError(f"wrinkles must be a positive multiple of 4 for the quarter model, got {p['wrinkles']}")
-    if p["tissue"] not in ("rigid", "compliant"):
-        raise ValueError(f"tissue must be rigid or compliant, got {p['tissue']!r}")
     if p["tissue_set"] not in URETHRA_WALLS:
         raise ValueError(f"tissue_set must be one of {sorted(URETHRA_WALLS)}, got {p['tissue_set']!r}")
     if p["wall_law"] not in ("tube", "ring"):
@@ -142,7 +169,40 @@ def schedule(p: dict) -> np.ndarray:
 
 
 def balloon_radius(p: dict) -> float:
+    """Reference mid-surface radius of the balloon (m): ``distance`` inside the innermost
+    lumen point, which for continuum tissue is that of the pre-stretched lumen."""
+    if p["tissue"] == "continuum":
+        return float(prestretched_tissue(_tissue_key(p))[2].min()) - p["distance"]
     return p["mean_radius"] - p["aspect"] - p["distance"]
+
+
+def copies(p: dict) -> float:
+    """How many modelled segments make the whole circumference."""
+    return 2.0 * max(p["wrinkles"], 2) if p["tissue"] == "continuum" else QUARTER
+
+
+def sector_elements(p: dict) -> int:
+    """Balloon (and tissue) elements around the continuum sector: the quarter's density."""
+    return max(4, int(round(p["n_theta"] * solid.sector_angle(p["wrinkles"]) / (0.5 * np.pi))))
+
+
+def _tissue_key(p: dict) -> tuple:
+    return tuple(p[k] for k in ("mean_radius", "aspect", "wrinkles", "tissue_set", "axial_stretch",
+                                "dense_thickness", "outer_radius", "n_theta", "tissue_dense_elements",
+                                "tissue_loose_elements", "bulk_modulus"))
+
+
+@lru_cache(maxsize=4)
+def prestretched_tissue(key: tuple):
+    """The tissue sector mesh, the wall, and the lumen radii and node positions after the
+    axial pre-stretch (both surfaces free)."""
+    mean_r, aspect, wrinkles, tset, lz, dense, outer, n_theta, nd, nl, kappa = key
+    wall = dataclasses.replace(URETHRA_WALLS[tset], inner_radius=mean_r, dense_thickness=dense,
+                               outer_radius=outer, axial_stretch=lz)
+    n_s = sector_elements({"n_theta": n_theta, "wrinkles": wrinkles})
+    tm = solid.tissue_sector(mean_r, aspect, wrinkles, dense, outer, n_s, nd, nl)
+    st = vessel.prestretch(tm, wall, 1.0, kappa)
+    return tm, wall, vessel.lumen_radii(tm, st.x), st.x
 
 
 def build(p: dict):
@@ -151,6 +211,13 @@ def build(p: dict):
     r0 = balloon_radius(p)
     length = 0.5 * np.sqrt(3.0) * 0.5 * np.pi * r0 / p["n_theta"]  # near-equilateral elements
     free = tube_model(r0, p["thickness"], mat, length, p["n_theta"], 1)
+    if p["tissue"] == "continuum":
+        tm, wall, _, x_pre = prestretched_tissue(_tissue_key(p))
+        h_e = r0 * tm.angle / sector_elements(p)
+        allowed = p["penetration"] * h_e
+        model, contact = vessel.balloon_in_vessel(r0, p["thickness"], mat, length, sector_elements(p), tm, wall,
+                                                  p["max_pressure"] / allowed, p["bulk_modulus"])
+        return mat, free, model, contact, tm, allowed
     lumen = WrinkledLumen(p["mean_radius"], p["aspect"], p["wrinkles"],
                           distance="euclidean" if p["tissue"] == "rigid" else "radial")
     x = free.mesh.vertices
@@ -176,22 +243,27 @@ def wall_law(p: dict, samples: int = 4001, max_stretch: float = 5.0) -> WallLaw:
     return WallLaw(delta[1], law(wall, 1.0 + delta / p["mean_radius"]))
 
 
-def nodal_gaps(model: Model, contact: ContactTerm, x: np.ndarray) -> np.ndarray:
+def nodal_gaps(model: Model, contact, x: np.ndarray) -> np.ndarray:
     """Signed gap (m) of every mesh node to the lumen; inf for nodes that are not contact nodes."""
     gap = np.full(model.n_nodes, np.inf)
-    gap[contact.nodes_np] = contact.gaps(x)[0]
+    if isinstance(contact, ContactTerm):
+        gap[contact.nodes_np] = contact.gaps(x)[0]
+    else:
+        gap[contact.slaves] = contact.gaps(x)
     return gap
 
 
-def measure(model: Model, state, ring: np.ndarray, nodal_gap: np.ndarray) -> dict:
-    """CCF, BAF and the quantities they are made of, for the whole circumference."""
+def measure(model: Model, state, ring: np.ndarray, nodal_gap: np.ndarray, n_copies: float = QUARTER) -> dict:
+    """CCF, BAF and the quantities they are made of, for the whole circumference
+    (``n_copies`` modelled segments); the balloon is the model's first body."""
     x = state.x
-    balloon_area = QUARTER * obs.membrane_area(model, state)
-    contact_area = QUARTER * obs.level_set_area(x, model.mesh.triangles, -nodal_gap)
-    perimeter = QUARTER * obs.cross_section_perimeter(x, ring)
+    balloon = model.body()
+    balloon_area = n_copies * obs.membrane_area(model, state)
+    contact_area = n_copies * obs.level_set_area(x, balloon.mesh.triangles, -nodal_gap[balloon.nodes])
+    perimeter = n_copies * obs.cross_section_perimeter(x, ring)
     touching = ring[nodal_gap[ring] < 0.0]
     r_min = float(np.linalg.norm(x[touching, :2], axis=1).min()) if len(touching) else None
-    ideal = obs.ideal_perimeter(r_min, int(QUARTER) * (len(ring) - 1)) if r_min else None
+    ideal = obs.ideal_perimeter(r_min, int(round(n_copies)) * (len(ring) - 1)) if r_min else None
     return {"pressure_Pa": state.pressure, "ccf": obs.conformal_contact_factor(contact_area, balloon_area),
             "baf": obs.balloon_adaption_factor(perimeter, ideal), "contact_area_m2": contact_area,
             "balloon_area_m2": balloon_area, "perimeter_m": perimeter,
@@ -200,15 +272,16 @@ def measure(model: Model, state, ring: np.ndarray, nodal_gap: np.ndarray) -> dic
             "max_penetration_m": float(max(0.0, -nodal_gap.min()))}
 
 
-def start_guess(model: Model, mat, p: dict, first_pressure: float, limit: float = np.inf):
-    """The undeformed state with its nodes moved out radially to the free cylinder's
-    stretch at the first pressure (at most by ``limit``, m): a stress-free tube has no
-    stiffness against inextensional ovalisation, and a hoop-stretched guess has."""
-    st = model.initial_state()
+def start_guess(model: Model, mat, p: dict, first_pressure: float, limit: float = np.inf, state=None):
+    """The undeformed state (or ``state``) with the balloon's nodes moved out radially to
+    the free cylinder's stretch at the first pressure (at most by ``limit``, m): a
+    stress-free tube has no stiffness against inextensional ovalisation, and a
+    hoop-stretched guess has."""
+    st = state.copy() if state is not None else model.initial_state()
     r0 = balloon_radius(p)
     lam = cylinder_hoop_stretch(mat, r0, p["thickness"], first_pressure)
     lam = min(lam, 1.0 + limit / r0)
-    st.x[:, :2] *= lam
+    st.x[model.body().nodes, :2] *= lam
     return st
 
 
@@ -217,12 +290,26 @@ class Sensors:
     perimeter sensor, and small arc segments centred at ``angles`` (deg) of ``width`` (deg)
     that report their strain and whether they touch the lumen."""
 
-    def __init__(self, x0: np.ndarray, ring: np.ndarray, angles, width: float):
+    def __init__(self, x0: np.ndarray, ring: np.ndarray, angles, width: float, sector_deg: float | None = None):
         theta = np.degrees(np.arctan2(x0[ring, 1], x0[ring, 0]))
         order = np.argsort(theta, kind="stable")
         self.ring, self.theta = ring[order], theta[order]
         mid = 0.5 * (self.theta[1:] + self.theta[:-1])
-        self.segments = {a: np.flatnonzero(np.abs(mid - a) <= 0.5 * width + 1e-9) for a in angles}
+
+        def fold(a):  # a sensor outside a symmetric sector reads as its mirror image inside it
+            if sector_deg is None:
+                return a
+            a = a % (2.0 * sector_deg)
+            return 2.0 * sector_deg - a if a > sector_deg else a
+
+        half = 0.5 * width + 1e-9
+        self.segments = {}
+        for a in angles:
+            f = fold(a)
+            seg = np.flatnonzero(np.abs(mid - f) <= half)
+            if not len(seg) and sector_deg is not None:  # narrower than an element: the nearest one
+                seg = np.array([int(np.argmin(np.abs(mid - f)))])
+            self.segments[a] = seg
         for a, seg in self.segments.items():
             if len(seg) == 0:
                 raise ValueError(f"sensor at {a} deg spans no element: widen sensor_width")
@@ -266,7 +353,7 @@ def lumped_estimates(p: dict, mat, rows: list[dict], free_rows: list[dict], law:
             if strains:
                 peri_cy = 2.0 * np.pi * r0 * (1.0 + min(strains))
                 e["E_tiss_estimate_Pa"] = r["pressure_Pa"] / ((peri_cy - peri0) / peri0) - e["E_bal_Pa"]
-        if r["min_contact_radius_m"] is not None:
+        if r["min_contact_radius_m"] is not None and p["tissue"] != "continuum":
             give = r["min_contact_radius_m"] - (p["mean_radius"] - p["aspect"])
             if law is None or give <= 0:
                 e["E_tiss_true_Pa"] = np.inf
@@ -311,24 +398,49 @@ def run_free(p: dict, mat, free: Model, loads: np.ndarray, out: Path, progress: 
     return rows
 
 
+def tissue_measures(model: Model, contact, x: np.ndarray, x_pre: np.ndarray, n_copies: float) -> dict:
+    """Per-step quantities of the continuum tissue (whole circumference for the perimeter;
+    stresses in the dense layer; displacement from the pre-stretched state)."""
+    tissue = model.body("tissue")
+    term = model.terms[1]
+    xt = x[tissue.nodes]
+    lumen = xt[term.tm.lumen][:, :2]
+    radii = np.linalg.norm(lumen, axis=1)
+    st = term.stresses(xt)
+    dense = st["layer"] == 0
+    return {"lumen_perimeter_m": n_copies * float(np.linalg.norm(np.diff(lumen, axis=0), axis=1).sum()),
+            "lumen_min_radius_m": float(radii.min()), "lumen_max_radius_m": float(radii.max()),
+            "tissue_max_principal_stress_Pa": float(st["sigma1"][dense].max()),
+            "tissue_max_von_mises_Pa": float(st["von_mises"][dense].max()),
+            "fibre_stress_max_Pa": float(st["fibre_stress"].max()),
+            "tissue_max_displacement_m": float(np.linalg.norm(xt - x_pre, axis=1).max()),
+            "tip_radial_deflection_m": float(radii[-1] - np.linalg.norm(x_pre[term.tm.lumen[-1], :2])),
+            "tissue_max_J_error": float(np.abs(term.mean_dilatation(xt) - 1.0).max())}
+
+
 def run(p: dict, out: Path, progress: bool = True) -> dict:
     mat, free, model, contact, lumen, allowed = build(p)
     loads = schedule(p)
-    ring = model.mesh.node_sets["end_0"]
+    ring = model.mesh.node_sets["end_0"] if p["tissue"] != "continuum" else model.body().mesh.node_sets["end_0"]
+    continuum = p["tissue"] == "continuum"
+    n_copies = copies(p)
+    x_pre = prestretched_tissue(_tissue_key(p))[3] if continuum else None
     t0 = time.perf_counter()
     free_rows = run_free(p, mat, free, loads, out, progress) if p["free_inflation"] else []
     t_free = time.perf_counter() - t0
     writer = ObservablesCSV(out / "observables.csv")
-    rec = RunRecorder(writer, model, out / "vtu" if p["vtu"] else None)
+    rec = RunRecorder(writer, model, out / "vtu" if p["vtu"] and not continuum else None)
     rows, sections = [], {}
     render_at = sorted(p["render_at"])
-    sensors = Sensors(model.mesh.vertices, ring, p["sensor_angles"], p["sensor_width"])
+    sensors = Sensors(model.mesh.vertices, ring, p["sensor_angles"], p["sensor_width"],
+                      np.degrees(lumen.angle) if continuum else None)
     sensor_writer = ObservablesCSV(out / "sensors.csv")
     bar = tqdm(total=len(loads) + 1, desc=f"{NAME} lumen", disable=not progress, leave=False)
 
     def on_step(k, s):
         gap = nodal_gaps(model, contact, s.x)
-        row = {"step": k, **measure(model, s, ring, gap), "allowed_penetration_m": allowed,
+        extra = tissue_measures(model, contact, s.x, x_pre, n_copies) if continuum else {}
+        row = {"step": k, **measure(model, s, ring, gap, n_copies), **extra, "allowed_penetration_m": allowed,
                "iterations": s.iterations, "fire_fallbacks": s.extra.get("fire_fallbacks", 0),
                "predictor_discarded": s.extra.get("predictor_discarded", 0)}
         reading = sensors.read(s.x, gap < 0.0)
@@ -337,16 +449,19 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         rows.append({**row, **reading})
         for pr in render_at:
             if pr not in sections and s.pressure >= pr - 1e-9:
-                sections[pr] = (s.pressure, s.x.copy(), obs.cauchy_stresses(model, s)[:, 0])
+                sections[pr] = (s.pressure, s.x.copy(), obs.cauchy_stresses(model, s)[:, 0],
+                                model.terms[1].stresses(s.x[model.body("tissue").nodes])["sigma1"]
+                                if continuum else None)
         bar.update(1)
 
     t1 = time.perf_counter()
     solver_record = {}
     try:
-        on_step(0, model.initial_state())
-        guess = start_guess(model, mat, p, loads[0], limit=0.5 * p["distance"])
+        first = vessel.start(model, x_pre) if continuum else model.initial_state()
+        on_step(0, first)
+        guess = start_guess(model, mat, p, loads[0], limit=0.5 * p["distance"], state=first)
         continuation(model, guess, "pressure", loads, relax_iter=20000, on_step=lambda k, s: on_step(k + 1, s),
-                     record=solver_record)
+                     record=solver_record, tol=vessel.TISSUE_TOL if continuum else None)
     finally:
         bar.close()
         writer.close()
@@ -357,9 +472,16 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     summary.update({"steps": len(rows) - 1, "iterations": int(sum(r["iterations"] for r in rows[1:])),
                     "wall_time_lumen_s": t_lumen, "wall_time_free_s": t_free,
                     "balloon_radius_m": balloon_radius(p), "solver": solver_record})
+    if continuum:
+        radii = prestretched_tissue(_tissue_key(p))[2]
+        summary.update({"lumen_prestretched_radius_m": float(radii.min()),
+                        "lumen_prestretched_max_radius_m": float(radii.max()),
+                        "unknowns": int(model.bc.reduced_basis().shape[1]),
+                        "max_tissue_J_error": float(max(r["tissue_max_J_error"] for r in rows)),
+                        "max_tissue_principal_stress_Pa": float(max(r["tissue_max_principal_stress_Pa"] for r in rows))})
     _figures(out, p, rows, free_rows, sections, model, lumen, maxima)
     if free_rows:
-        est = lumped_estimates(p, mat, rows, free_rows, contact.wall)
+        est = lumped_estimates(p, mat, rows, free_rows, None if continuum else contact.wall)
         write_table(out / "lumped_estimates.csv", {k: [np.nan if e[k] is None else e[k] for e in est["table"]]
                                                    for k in est["table"][0]})
         summary.update(wrinkle_depth_estimate_m=est["wrinkle_depth_estimate_m"],
@@ -408,47 +530,32 @@ def _figures(out: Path, p: dict, rows, free_rows, sections, model, lumen, maxima
                       "y": [r["reference_pressure_Pa"] / 1e3 for r in free_rows], "label": "cylinder reference"}],
                     "Free inflation of the same balloon")
     if sections:
-        render_sections(out / "cross_sections.png", sections, model, lumen)
+        render_sections(out / "cross_sections.png", sections, model, lumen, p)
     write_table(out / "maxima.csv", {k: [v] for k, v in maxima.items()})
 
 
-def render_sections(path: Path, sections: dict, model: Model, lumen: WrinkledLumen) -> None:
-    """Mid cross-sections coloured by the first principal Cauchy stress (seed 001 Fig. 6)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.collections import LineCollection
-
-    t = model.mesh.triangles
-    ring = model.mesh.node_sets["end_0"]
-    in_ring = np.isin(t, ring)
-    s = np.linspace(0.0, 2.0 * np.pi, 1441)
-    wall = lumen.curve(s)
-    vmax = max(float(np.max(v[2])) for v in sections.values())
-    fig, axes = plt.subplots(1, len(sections), figsize=(3.3 * len(sections), 3.6), dpi=120)
-    axes = np.atleast_1d(axes)
-    for ax, (target, (pressure, x, sigma)) in zip(axes, sorted(sections.items())):
-        segs, vals = [], []
-        for k, tri in enumerate(t):
-            edge = tri[in_ring[k]]
-            if len(edge) == 2:
-                segs.append(x[edge][:, :2])
-                vals.append(sigma[k])
-        segs = np.array(segs)
-        for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1)):
-            lc = LineCollection(segs * np.array([sx, sy]) * 1e3, cmap="viridis", linewidths=2.2)
-            lc.set_array(np.array(vals))
-            lc.set_clim(0.0, vmax)
-            ax.add_collection(lc)
-        ax.plot(wall[:, 0] * 1e3, wall[:, 1] * 1e3, "-", color="#b03030", lw=1.0)
-        ax.set_aspect("equal")
-        ax.set_title(f"{pressure:.0f} Pa", fontsize=10)
-        ax.set_xlabel("x [mm]")
-        ax.autoscale_view()
-    fig.colorbar(lc, ax=axes.tolist(), shrink=0.8, label="σ1 [Pa]")
-    fig.savefig(path)
-    plt.close(fig)
+def render_sections(path: Path, sections: dict, model: Model, lumen, p: dict) -> None:
+    """Mid cross-sections coloured by the first principal Cauchy stress (seed 001 Fig. 6):
+    the balloon, and the rigid lumen's curve or the deformed continuum tissue."""
+    balloon = model.body()
+    t = balloon.mesh.triangles
+    in_ring = np.isin(t, balloon.mesh.node_sets["end_0"])
+    edge_tri = np.flatnonzero(in_ring.sum(axis=1) == 2)
+    edges = np.array([t[k][in_ring[k]] for k in edge_tri])
+    continuum = p["tissue"] == "continuum"
+    panels = []
+    for target, (pressure, x, sigma, tissue_sigma) in sorted(sections.items()):
+        sec = {"pressure": pressure, "balloon": x[edges][:, :, :2], "balloon_sigma1": sigma[edge_tri]}
+        if continuum:
+            xt = x[model.body("tissue").nodes]
+            sec.update(tissue=xt[lumen.quads][:, :, :2], tissue_sigma1=tissue_sigma, wall=xt[lumen.lumen][:, :2])
+        else:
+            th = np.linspace(0.0, 0.5 * np.pi, 361)
+            sec["wall"] = lumen.curve(th)[:, :2]
+        panels.append(sec)
+    angle = lumen.angle if continuum else 0.5 * np.pi
+    render_cross_sections(path, panels, angle, f"{p['tissue']} tissue, BTh {p['thickness'] * 1e6:g} µm, "
+                                               f"{p['wrinkles']} wrinkles")
 
 
 def sweep_report(out: Path, table: list[dict]) -> None:

@@ -64,7 +64,9 @@ def mean_radial_position(model: Model, state: State) -> float:
 
 
 def membrane_area(model: Model, state: State) -> float:
-    return float(model.mesh.triangle_areas(state.x).sum())
+    """Current area of the first body (the membrane), m²."""
+    body = model.body()
+    return float(body.mesh.triangle_areas(state.x[body.nodes]).sum())
 
 
 def level_set_area(x: np.ndarray, triangles: np.ndarray, phi: np.ndarray) -> float:

@@ -141,3 +141,70 @@ def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title:
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def symmetry_images(angle: float) -> list[np.ndarray]:
+    """The 2×2 maps that tile the whole cross-section with copies of the sector
+    0 ≤ θ ≤ ``angle`` bounded by two symmetry planes: rotations by 2·angle·k, each with
+    and without the mirror image in θ = 0."""
+    mirror = np.diag([1.0, -1.0])
+    out = []
+    for k in range(int(round(np.pi / angle))):
+        c, s = np.cos(2 * angle * k), np.sin(2 * angle * k)
+        rot = np.array([[c, -s], [s, c]])
+        out += [rot, rot @ mirror]
+    return out
+
+
+def render_cross_sections(path: Path, sections: list[dict], angle: float, title: str = "") -> None:
+    """Cross-sections at several pressures (seed 001 Fig. 6), one panel each, tiled by
+    symmetry to the whole circumference.
+
+    Each section: ``pressure`` (Pa), ``balloon`` (segments (m, 2, 2) of the balloon's
+    mid cross-section, m) with ``balloon_sigma1`` (Pa per segment), optionally ``wall``
+    (a polyline (k, 2) of the lumen, m) and ``tissue`` (polygons (q, 4, 2), m) with
+    ``tissue_sigma1`` (Pa per polygon).  Balloon and tissue have their own colour bars.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    images = symmetry_images(angle)
+    b_max = max(float(np.max(s["balloon_sigma1"])) for s in sections)
+    has_tissue = any(s.get("tissue") is not None for s in sections)
+    if has_tissue:
+        t_vals = np.concatenate([s["tissue_sigma1"] for s in sections])
+        t_lo, t_hi = float(np.percentile(t_vals, 1)), float(np.percentile(t_vals, 99))
+    fig, axes = plt.subplots(1, len(sections), figsize=(3.4 * len(sections), 3.9), dpi=120, squeeze=False)
+    axes = axes[0]
+    lc = pc = None
+    for ax, sec in zip(axes, sections):
+        reach = 1.15e3 * float(np.max(np.abs(sec["balloon"])))
+        for m in images:
+            if sec.get("tissue") is not None:
+                pc = PolyCollection(sec["tissue"] @ m.T * 1e3, cmap="magma", edgecolors="none")
+                pc.set_array(np.asarray(sec["tissue_sigma1"]))
+                pc.set_clim(t_lo, t_hi)
+                ax.add_collection(pc)
+            lc = LineCollection(sec["balloon"] @ m.T * 1e3, cmap="viridis", linewidths=2.0)
+            lc.set_array(np.asarray(sec["balloon_sigma1"]))
+            lc.set_clim(0.0, b_max)
+            ax.add_collection(lc)
+            if sec.get("wall") is not None:
+                w = sec["wall"] @ m.T * 1e3
+                ax.plot(w[:, 0], w[:, 1], "-", color="#b03030", lw=0.8)
+        ax.set_xlim(-reach, reach)
+        ax.set_ylim(-reach, reach)
+        ax.set_aspect("equal")
+        ax.set_title(f"{sec['pressure']:.0f} Pa", fontsize=10)
+        ax.set_xlabel("x [mm]")
+    axes[0].set_ylabel("y [mm]")
+    fig.colorbar(lc, ax=list(axes), shrink=0.75, label="balloon σ1 [Pa]", pad=0.01)
+    if pc is not None:
+        fig.colorbar(pc, ax=list(axes), shrink=0.75, label="tissue σ1 [Pa]", pad=0.04)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.savefig(path)
+    plt.close(fig)

@@ -9,6 +9,8 @@ system over both bodies' unknowns, the balloon's pressure as the Control's press
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .loads import PressureTerm
@@ -40,17 +42,27 @@ def tissue_model(tm: TissueMesh, wall: UrethraWall, length: float, bulk_modulus:
     return Model(Body("tissue", tm.mesh, wall, term.reference_length), [term], bc, LumenPressureTerm(tm, length))
 
 
-def prestretch(model: Model, tol: float = 1e-8) -> State:
-    """The tissue brought from the ex-vivo mesh to the axial stretch λz with the lumen and
-    outer surfaces free (no pressure): Newton from the isotropic matrix's answer r → r/√λz
-    (fibres then pull the lumen further in).  Raises RuntimeError if it does not converge."""
-    term = model.terms[0]
-    st = model.initial_state()
-    st.x[:, :2] /= np.sqrt(term.axial_stretch)
-    scale = term.wall.dense.c * model.pressure.mean_nodal_area(st.x)
-    st, ok = newton_solve(model, st, Control(pressure=0.0), tol=tol, scale=scale)
-    if not ok:
-        raise RuntimeError(f"the tissue pre-stretch did not converge (residual {st.residual:.2e})")
+def prestretch(tm: TissueMesh, wall: UrethraWall, length: float = 1.0, bulk_modulus: float = 50e6,
+               steps: int = 4, tol: float = 1e-8) -> State:
+    """The tissue brought from the ex-vivo mesh to the wall's axial stretch λz with the
+    lumen and outer surfaces free (no pressure), in ``steps`` equal increments of λz (the
+    paper's ramp), each by Newton from the last scaled by the isotropic matrix's answer
+    r ∝ 1/√λz.  Returns the State of :func:`tissue_model` at λz; raises RuntimeError if an
+    increment does not converge."""
+    x = tm.mesh.vertices.copy()
+    lz_prev = 1.0
+    for k in range(1, steps + 1):
+        lz = 1.0 + (wall.axial_stretch - 1.0) * k / steps
+        model = tissue_model(tm, dataclasses.replace(wall, axial_stretch=lz), length, bulk_modulus)
+        st = model.initial_state()
+        st.x = x.copy()
+        st.x[:, :2] *= np.sqrt(lz_prev / lz)
+        scale = wall.dense.c * model.pressure.mean_nodal_area(st.x)
+        st, ok = newton_solve(model, st, Control(pressure=0.0), tol=tol, scale=scale)
+        if not ok:
+            raise RuntimeError(f"the tissue pre-stretch did not converge at λz = {lz:.4f} "
+                               f"(residual {st.residual:.2e})")
+        x, lz_prev = st.x, lz
     return st
 
 

@@ -1,0 +1,198 @@
+"""The continuum tissue (seed 001): element energy, its exact gradient and Hessian, the
+patch test, incompressibility, the exact bilayer tube, two-body contact, and the balloon
+in a round deformable lumen against the closed-form sum of both responses."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import warp as wp
+from scipy.integrate import solve_ivp
+
+from warpballoon import solid, vessel
+from warpballoon.materials import URETHRA_AVERAGE, URETHRA_WALLS, HGOLayer, Ogden
+from warpballoon.model import Body, Control, Model
+from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
+from warpballoon.reference.hgo import prestretched_lumen_radius, tube_pressure
+from warpballoon.solvers.loadstep import continuation
+
+W = URETHRA_AVERAGE
+PDMS = Ogden((0.291e6, 3.4e3, 2.01e-5, -1.15e4), (2.17, 9.06, 34.3, -5.4))
+
+
+def _term_model(wall, x_scale, aspect=0.1e-3, seed=0, jitter=3e-6):
+    tm = solid.tissue_sector(1.111e-3, aspect, 12, 0.25e-3, 4.352e-3, 6, 2, 3)
+    term = solid.TissueTerm(tm, wall, 1.306, 1e-5, bulk_modulus=1e5)
+    m = Model(Body("tissue", tm.mesh, wall), [term])
+    x = tm.mesh.vertices.copy()
+    x[:, :2] *= x_scale
+    x[:, :2] += jitter * np.random.default_rng(seed).standard_normal((len(x), 2))
+    return tm, term, m, x
+
+
+@pytest.mark.parametrize("x_scale", [0.87, 0.45])  # fibres stretched (I4 > 1) / slack (I4 < 1)
+def test_tissue_gradient_and_hessian_by_finite_differences(x_scale):
+    tm, term, m, x = _term_model(W, x_scale)
+    i4 = term.stresses(x)["fibre_stretch"] ** 2
+    assert (i4 > 1).all() if x_scale > 0.8 else (i4 < 1).all()
+    e, f = m.energy_forces(x, project=False)
+    h = 1e-9
+    hess = m.hessian(x, Control(), {}).toarray()
+    for node in (0, 5, 17, len(x) - 1):
+        for d in range(2):
+            xp, xm = x.copy(), x.copy()
+            xp[node, d] += h
+            xm[node, d] -= h
+            fd = -(m.energy_forces(xp)[0] - m.energy_forces(xm)[0]) / (2 * h)
+            assert f[node, d] == pytest.approx(fd, rel=1e-6, abs=1e-8 * np.abs(f).max())
+            col = -(m.energy_forces(xp, project=False)[1] - m.energy_forces(xm, project=False)[1]).ravel() / (2 * h)
+            assert np.abs(col - hess[:, 3 * node + d]).max() < 1e-6 * np.abs(hess).max()
+    assert np.abs(hess - hess.T).max() < 1e-12 * np.abs(hess).max()
+
+
+def test_patch_test_homogeneous_deformation_is_in_equilibrium():
+    """An affine deformation of a fibre-free wall is a homogeneous stress state: no force
+    on interior nodes."""
+    wall = dataclasses.replace(W, dense=HGOLayer(W.dense.c, 0.0, 0.1), loose=HGOLayer(W.dense.c, 0.0, 0.1))
+    tm, term, m, x = _term_model(wall, 1.0, jitter=0.0)
+    f_map = np.array([[0.9, 0.12], [-0.05, 0.93]])
+    x[:, :2] = x[:, :2] @ f_map.T
+    _, f = m.energy_forces(x, project=False)
+    s = tm.mesh.node_sets
+    interior = np.setdiff1d(np.arange(len(x)), np.concatenate([s["lumen"], s["outer"], s["symmetry_0"],
+                                                             s["symmetry_1"]]))
+    assert len(interior) > 0
+    boundary = np.abs(f[s["outer"]]).max()
+    assert np.abs(f[interior]).max() < 1e-9 * boundary
+
+
+def test_exact_tube_matches_the_equilibrium_ode():
+    """eq. 41 against dσrr/dr = (σθθ − σrr)/r integrated from the free outer surface."""
+    for wall in URETHRA_WALLS.values():
+        r_pre = prestretched_lumen_radius(wall)
+        assert 0.93e-3 < r_pre < wall.inner_radius / np.sqrt(wall.axial_stretch)
+        for lam in (1.0, 2.0, 3.0):
+            r_in = lam * r_pre
+            lz, r0 = wall.axial_stretch, wall.inner_radius
+
+            def rhs(big_r, y):
+                r = np.sqrt(r_in**2 + (big_r**2 - r0**2) / lz)
+                layer = wall.dense if big_r < r0 + wall.dense_thickness else wall.loose
+                return [layer.stress_difference(r / big_r, lz) / r * big_r / (lz * r)]
+
+            sol = solve_ivp(rhs, (wall.outer_radius, r0), [0.0], rtol=1e-11, atol=1e-9,
+                            t_eval=[r0], max_step=1e-5)
+            assert -sol.y[0, -1] == pytest.approx(tube_pressure(wall, r_in)[0], rel=1e-6, abs=1e-6)
+
+
+@pytest.mark.parametrize("name", sorted(URETHRA_WALLS))
+def test_round_lumen_pressurised_directly_follows_the_exact_tube(name):
+    wall = URETHRA_WALLS[name]
+    tm = solid.tissue_sector(wall.inner_radius, 0.0, 12, wall.dense_thickness, wall.outer_radius, 16, 4, 12)
+    pre = vessel.prestretch(tm, wall, 1e-5)
+    ref = prestretched_lumen_radius(wall)
+    radii = vessel.lumen_radii(tm, pre.x)
+    assert abs(radii.mean() / ref - 1.0) < 1e-3
+    model = vessel.tissue_model(tm, wall, 1e-5)
+    term = model.terms[0]
+    rows = []
+
+    def on_step(k, s):
+        r = vessel.lumen_radii(tm, s.x).mean()
+        rows.append((r / ref, s.pressure / tube_pressure(wall, r)[0] - 1.0,
+                     np.abs(term.mean_dilatation(s.x) - 1.0).max()))
+        if r > 3.0 * ref:
+            raise StopIteration
+
+    with pytest.raises(StopIteration):
+        continuation(model, pre, "pressure", np.arange(250.0, 15001.0, 250.0), tol=vessel.TISSUE_TOL,
+                     on_step=on_step)
+    rows = np.array(rows)
+    assert rows[:, 0].max() > 3.0
+    assert np.abs(rows[:, 1]).max() < 5e-3
+    assert rows[:, 2].max() < 1e-3
+
+
+def _round_vessel(distance=1e-6, stiffness_fraction=0.01):
+    tm = solid.tissue_sector(W.inner_radius, 0.0, 12, W.dense_thickness, W.outer_radius, 16, 4, 12)
+    pre = vessel.prestretch(tm, W, 1e-5)
+    radius = vessel.lumen_radii(tm, pre.x).min() - distance
+    k = 15e3 / (stiffness_fraction * radius * tm.angle / 16)
+    model, contact = vessel.balloon_in_vessel(radius, 0.5e-6, PDMS, 1e-5, 16, tm, W, k)
+    return tm, pre, radius, model, contact
+
+
+def test_two_body_contact_action_reaction_and_gradient():
+    tm, pre, radius, model, contact = _round_vessel()
+    x = vessel.start(model, pre.x).x
+    nb = model.body().mesh.n_nodes
+    rng = np.random.default_rng(1)
+    x[:nb, :2] *= (radius + 1.3e-6) / radius
+    x[:, :2] += 1e-8 * rng.standard_normal((len(x), 2))
+    e, grad = contact.energy_gradient(x)
+    assert e > 0 and (contact.gaps(x) < 0).sum() > nb // 2
+    assert np.abs(grad.sum(axis=0)).max() < 1e-12 * np.abs(grad).max()                  # action = reaction
+    moment = np.sum(x[:, 0] * grad[:, 1] - x[:, 1] * grad[:, 0])
+    assert abs(moment) < 1e-10 * np.abs(grad).max() * radius
+    blocks, nodes = contact.hessian_blocks(wp.array(x, dtype=wp.vec3d))
+    hess = model.assemble(blocks, nodes).toarray()
+    h = 1e-11
+    for node in (3, nb + tm.lumen[-1], nb + tm.lumen[5]):
+        for d in range(2):
+            xp, xm = x.copy(), x.copy()
+            xp[node, d] += h
+            xm[node, d] -= h
+            fd = (contact.energy_gradient(xp)[0] - contact.energy_gradient(xm)[0]) / (2 * h)
+            assert grad[node, d] == pytest.approx(fd, rel=1e-5, abs=1e-9 * np.abs(grad).max())
+            col = (contact.energy_gradient(xp)[1] - contact.energy_gradient(xm)[1]).ravel() / (2 * h)
+            assert np.abs(col - hess[:, 3 * node + d]).max() < 1e-4 * np.abs(hess).max()
+
+
+def test_balloon_in_round_deformable_lumen_matches_free_cylinder_plus_tube():
+    """p = p_free_cylinder(λ_balloon) + p_tube(r_lumen) at every step in full contact."""
+    tm, pre, radius, model, contact = _round_vessel()
+    loads = np.concatenate([np.arange(10.0, 2000.0, 10.0), np.geomspace(2000.0, 15000.0, 8)[1:]])
+    balloon, tissue = model.body().nodes, model.body("tissue").nodes
+    errors = []
+
+    def on_step(k, s):
+        if (contact.gaps(s.x) < 0).all():
+            lam = np.linalg.norm(s.x[balloon][:, :2], axis=1).mean() / radius
+            r_t = vessel.lumen_radii(tm, s.x[tissue]).mean()
+            ref = float(cylinder_pressure(PDMS, radius, 0.5e-6, lam)) + float(tube_pressure(W, r_t)[0])
+            errors.append(s.pressure / ref - 1.0)
+
+    guess = vessel.start(model, pre.x)
+    guess.x[balloon, :2] *= min(cylinder_hoop_stretch(PDMS, radius, 0.5e-6, loads[0]), 1 + 0.5e-6 / radius)
+    continuation(model, guess, "pressure", loads, tol=vessel.TISSUE_TOL, relax_iter=20000, on_step=on_step)
+    assert len(errors) > 0.8 * len(loads)
+    assert np.abs(errors).max() < 1e-2
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"wrinkles": 1}, "wrinkles must be >= 2"),
+    ({"outer_radius": 1.3e-3}, "inside the dense layer"),
+    ({"axial_stretch": 0.0}, "axial_stretch must be positive"),
+    ({"axial_stretch": -1.3}, "axial_stretch must be positive"),
+    ({"distance": 0.0}, "distance must be positive"),
+    ({"aspect": 0.3e-3}, "exceeds the dense layer"),
+    ({"tissue_set": "sample9"}, "tissue_set must be one of"),
+])
+def test_continuum_bad_input_is_refused_before_anything_runs(change, message):
+    import warpballoon.scenes.catheter_wrinkled_lumen as cwl
+
+    p = {q.name: q.default for q in cwl.PARAMETERS} | {"tissue": "continuum"} | change
+    with pytest.raises(ValueError, match=message):
+        cwl.check(p)
+
+
+def test_continuum_round_lumen_any_wrinkle_count_is_accepted():
+    import warpballoon.scenes.catheter_wrinkled_lumen as cwl
+
+    p = {q.name: q.default for q in cwl.PARAMETERS} | {"tissue": "continuum", "aspect": 0.0, "wrinkles": 1}
+    cwl.check(p)
+    p = p | {"aspect": 0.1e-3, "wrinkles": 5}
+    cwl.check(p)
+    assert cwl.copies(p) == 10 and cwl.sector_elements(p) == round(96 * 2 / 5)
