@@ -4,9 +4,11 @@ default resolution) and the full sweep of 5 thicknesses × 3 lumens on 2 Dask wo
 The baseline measured in the same run is the serial cost of the sweep (the sum of the
 runs' own wall times): the JSON gives the sweep's speed-up over it with 2 workers, next
 to the wall time, steps and iterations of every run.  The paper's COMSOL runs took 5–74 h
-per inflation sequence on 24 cores.  Prints JSON; ``--out FILE`` also writes it.
+per inflation sequence on 24 cores.  ``--tissue continuum`` runs the two-body model (the
+HGO bilayer solid): the single run also reports its unknowns and Newton's time split
+(forces with contact, Hessian assembly, factorization, solves).  Prints JSON; ``--out FILE`` also writes it.
 
-    python benchmarks/bench_catheter.py [--quick] [--tissue rigid|compliant] [--out bench_catheter.json]
+    python benchmarks/bench_catheter.py [--quick] [--tissue rigid|compliant|continuum] [--out bench_catheter.json]
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from warpballoon.sweep import sweep
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a 2 × 1 sweep up to 2 kPa (a smoke test)")
-    ap.add_argument("--tissue", default="rigid", choices=("rigid", "compliant"))
+    ap.add_argument("--tissue", default="rigid", choices=("rigid", "compliant", "continuum"))
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     base = [f"tissue={a.tissue}", "vtu=false"] + (["max_pressure=2000"] if a.quick else [])
@@ -40,7 +42,9 @@ def main(argv=None):
                     Path(tmp) / "single", progress=False)
         result["single_run"] = {"wall_time_s": time.perf_counter() - t, "steps": s["steps"],
                                 "iterations": s["iterations"], "lumen_time_s": s["wall_time_lumen_s"],
-                                "free_inflation_time_s": s["wall_time_free_s"], "max_baf": s["max_baf"]}
+                                "free_inflation_time_s": s["wall_time_free_s"], "max_baf": s["max_baf"],
+                                "unknowns": s["solver"].get("unknowns"), "fire_fallbacks": s["solver"].get("fire_fallbacks"),
+                                "newton_time_split_s": s["solver"].get("newton")}
         t = time.perf_counter()
         table = sweep("catheter_wrinkled_lumen", [f"thickness={thick}", f"wrinkles={lumens}"], Path(tmp) / "sweep",
                       base, workers=2, progress=False)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -75,8 +74,7 @@ def contact_kernel_cost(n_theta: int, repeat: int) -> dict:
 
 
 def _scene_run(args):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scenes"))
-    import balloon_between_plates as plates
+    import warpballoon.scenes.balloon_between_plates as plates
     from warpballoon.scene import execute
 
     mu, sets = args

@@ -30,6 +30,25 @@ as stiff at λθ = 3 (tests/test_catheter.py).  What the lumped wall leaves out:
 along the wall (a pushed wrinkle tip does not pull its neighbours), the bending stiffness
 of the folds, and the change of the wall's normal as it deforms.
 
+Continuum tissue (``tissue=continuum``): the vessel wall as a solid
+(:mod:`warpballoon.solid`): generalized plane strain at the axial stretch ``axial_stretch``
+(1.306), the incompressible two-layer HGO law (dense layer ``dense_thickness`` from the
+lumen, loose tissue out to ``outer_radius``, Table 2 parameters by ``tissue_set``), Q1/P0
+mean-dilatation quadrilaterals graded towards the lumen, fibres along the Laplace
+potential between the symmetry planes.  The modelled sector is half a wrinkle (valley at
+θ = 0, tip at θ = π/N), so any wrinkle count ≥ 2 works (a round lumen with aspect 0).
+The tissue is first pre-stretched from the ex-vivo mesh with both surfaces free (the lumen
+shrinks: :func:`warpballoon.reference.hgo.prestretched_lumen_radius` for a round one), then
+the balloon is placed ``distance`` inside the innermost pre-stretched lumen point and
+inflated in frictionless node-to-segment penalty contact (:mod:`warpballoon.node_segment`,
+largest penetration ``penetration`` × the balloon's element size at ``max_pressure``),
+one Newton system over both bodies (:mod:`warpballoon.vessel`).  Per step the CSV adds
+the lumen perimeter and radii, the dense layer's largest σ1 and von Mises stress, the
+largest fibre stress, the tissue's largest displacement from the pre-stretched state, the
+tip's radial deflection and the largest |J̄ − 1|.  Not yet for this option: the VTU
+series (``vtu`` is ignored), the E_tiss true value of the lumped estimates, and the
+rigid and lumped walls still use the quarter model (wrinkles a multiple of 4).
+
 Pressure ramp: ``fine_step`` (10 Pa) steps up to ``fine_until`` (2 kPa), where the balloon is
 compliant, then steps growing by ``growth`` per step to ``max_pressure`` (15 kPa); each
 step converged by Newton with cutbacks; where Newton fails (the nearly stress-free

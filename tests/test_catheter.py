@@ -2,16 +2,13 @@
 
 import csv
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from warpballoon.scene import execute, resolve
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scenes"))
-import catheter_wrinkled_lumen as cwl  # noqa: E402
+import warpballoon.scenes.catheter_wrinkled_lumen as cwl
 
 QUICK = ["growth=1.3", "max_pressure=5000", "render_at=100,300"]
 

@@ -1,16 +1,13 @@
 """Seed 000 acceptance: the plates scene against its own ODE references (default resolution)."""
 
 import csv
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from warpballoon.scene import execute, resolve
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scenes"))
-import balloon_between_plates as plates  # noqa: E402
+import warpballoon.scenes.balloon_between_plates as plates
 
 FRICTIONS = (0.0, 0.1, 0.5, float("inf"))
 

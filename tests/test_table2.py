@@ -3,7 +3,6 @@ absolute-pressure gas option, and the refusal of gas=constant with the default m
 
 import csv
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +12,7 @@ from warpballoon.materials import make_material
 from warpballoon.reference import PlatesProblem, sphere_pressure
 from warpballoon.scene import execute, resolve, run_reporting
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scenes"))
-import balloon_between_plates as plates  # noqa: E402
+import warpballoon.scenes.balloon_between_plates as plates
 
 R, H, STRETCH = 0.05, 3e-4, 3.0
 DISPLACEMENTS = np.array(sorted(plates.PAPER_TABLE2))
