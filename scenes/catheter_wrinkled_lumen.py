@@ -40,7 +40,8 @@ potential between the symmetry planes.  The modelled sector is half a wrinkle (v
 The tissue is first pre-stretched from the ex-vivo mesh with both surfaces free (the lumen
 shrinks: :func:`warpballoon.reference.hgo.prestretched_lumen_radius` for a round one), then
 the balloon is placed ``distance`` inside the innermost pre-stretched lumen point and
-inflated in frictionless node-to-segment penalty contact (:mod:`warpballoon.node_segment`,
+inflated (Newton with cutbacks, no FIRE fallback: the tissue keeps the tangent regular)
+in frictionless node-to-segment penalty contact (:mod:`warpballoon.node_segment`,
 largest penetration ``penetration`` × the balloon's element size at ``max_pressure``),
 one Newton system over both bodies (:mod:`warpballoon.vessel`).  Per step the CSV adds
 the lumen perimeter and radii, the dense layer's largest σ1 and von Mises stress, the
@@ -98,6 +99,7 @@ from warpballoon.solvers.loadstep import continuation
 NAME = "catheter_wrinkled_lumen"
 DESCRIPTION = "PDMS balloon catheter inflated 0-15 kPa in a wrinkled lumen: CCF, BAF (seed 001)"
 QUARTER = 4.0
+MAX_AXIAL_STRETCH = 3.0
 PARAMETERS = [
     Param("mean_radius", 1.111e-3, "m", "mean inner lumen radius meanR"),
     Param("aspect", 0.1e-3, "m", "wrinkle amplitude aspectR (not given in the paper)"),
@@ -141,8 +143,9 @@ def check(p: dict) -> None:
     if p["tissue"] == "continuum":
         if p["wrinkles"] < 2 and p["aspect"] > 0:
             raise ValueError(f"wrinkles must be >= 2 (or aspect = 0 for a round lumen), got {p['wrinkles']}")
-        if not p["axial_stretch"] > 0:
-            raise ValueError(f"axial_stretch must be positive, got {p['axial_stretch']}")
+        if not 0 < p["axial_stretch"] <= MAX_AXIAL_STRETCH:
+            raise ValueError(f"axial_stretch must be positive and at most {MAX_AXIAL_STRETCH:g} (the tissue "
+                             f"parameters were fitted near 1.3), got {p['axial_stretch']}")
         if not p["dense_thickness"] > 0 or not p["bulk_modulus"] > 0:
             raise ValueError("dense_thickness and bulk_modulus must be positive")
         if not p["outer_radius"] > p["mean_radius"] + p["aspect"] + p["dense_thickness"]:
@@ -168,6 +171,11 @@ def check(p: dict) -> None:
     if not p["fine_until"] >= 0 or any(not v >= 0 for v in p["render_at"]):
         raise ValueError(f"fine_until and render_at must be >= 0 Pa, got {p['fine_until']} and {p['render_at']}")
     Ogden(p["mu"], p["alpha"])
+    if p["tissue"] == "continuum":  # last: it solves the pre-stretch (cached for the run)
+        tip = float(prestretched_tissue(_tissue_key(p))[2].min())
+        if not p["distance"] < 0.5 * tip:
+            raise ValueError(f"distance {p['distance']} m leaves no room for the balloon: the pre-stretched lumen's "
+                             f"innermost point is at {tip:.4g} m from the axis")
 
 
 def size_estimate(p: dict) -> dict:
@@ -175,7 +183,12 @@ def size_estimate(p: dict) -> dict:
     inflated on the pressure schedule in the lumen and freely."""
     nodes = 2 * (p["n_theta"] + 1)
     steps = len(schedule(p)) * (2 if p["free_inflation"] else 1)
-    return {"nodes": nodes, "triangles": 2 * p["n_theta"], "node_steps": nodes * steps}
+    triangles = 2 * p["n_theta"]
+    if p["tissue"] == "continuum":  # the sector's balloon and its tissue (one node row per radial element)
+        n_s = sector_elements(p)
+        nodes = 2 * (n_s + 1) + (n_s + 1) * (p["tissue_dense_elements"] + p["tissue_loose_elements"] + 1)
+        triangles = 2 * n_s * (1 + p["tissue_dense_elements"] + p["tissue_loose_elements"])
+    return {"nodes": nodes, "triangles": triangles, "node_steps": nodes * steps}
 
 
 def schedule(p: dict) -> np.ndarray:
@@ -479,7 +492,8 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         first = vessel.start(model, x_pre) if continuum else model.initial_state()
         on_step(0, first)
         guess = start_guess(model, mat, p, loads[0], limit=0.5 * p["distance"], state=first)
-        continuation(model, guess, "pressure", loads, relax_iter=20000, on_step=lambda k, s: on_step(k + 1, s),
+        continuation(model, guess, "pressure", loads, relax_iter=0 if continuum else 20000,
+                     on_step=lambda k, s: on_step(k + 1, s),
                      record=solver_record, tol=vessel.TISSUE_TOL if continuum else None)
     finally:
         bar.close()

@@ -166,7 +166,7 @@ def test_balloon_in_round_deformable_lumen_matches_free_cylinder_plus_tube():
 
     guess = vessel.start(model, pre.x)
     guess.x[balloon, :2] *= min(cylinder_hoop_stretch(PDMS, radius, 0.5e-6, loads[0]), 1 + 0.5e-6 / radius)
-    continuation(model, guess, "pressure", loads, tol=vessel.TISSUE_TOL, relax_iter=20000, on_step=on_step)
+    continuation(model, guess, "pressure", loads, tol=vessel.TISSUE_TOL, on_step=on_step)
     assert len(errors) > 0.8 * len(loads)
     assert np.abs(errors).max() < 1e-2
 
@@ -176,6 +176,8 @@ def test_balloon_in_round_deformable_lumen_matches_free_cylinder_plus_tube():
     ({"outer_radius": 1.3e-3}, "inside the dense layer"),
     ({"axial_stretch": 0.0}, "axial_stretch must be positive"),
     ({"axial_stretch": -1.3}, "axial_stretch must be positive"),
+    ({"axial_stretch": 1e9}, "at most 3"),
+    ({"distance": 1e-3}, "leaves no room for the balloon"),
     ({"distance": 0.0}, "distance must be positive"),
     ({"aspect": 0.3e-3}, "exceeds the dense layer"),
     ({"tissue_set": "sample9"}, "tissue_set must be one of"),
@@ -196,3 +198,46 @@ def test_continuum_round_lumen_any_wrinkle_count_is_accepted():
     p = p | {"aspect": 0.1e-3, "wrinkles": 5}
     cwl.check(p)
     assert cwl.copies(p) == 10 and cwl.sector_elements(p) == round(96 * 2 / 5)
+
+
+def test_contact_hessian_pattern_stays_fixed_while_contacts_change():
+    """The contact blocks keep their nodes from one iteration to the next (else every
+    Newton iteration costs a new scatter plan and symbolic analysis)."""
+    tm, pre, radius, model, contact = _round_vessel()
+    x = vessel.start(model, pre.x).x
+    nb = model.body().mesh.n_nodes
+    patterns = []
+    for push in (0.2e-6, 1.0e-6, 1.4e-6, 0.8e-6):
+        y = x.copy()
+        y[:nb, :2] *= (radius + push) / radius
+        patterns.append(contact.hessian_blocks(wp.array(y, dtype=wp.vec3d))[1])
+    assert all(np.array_equal(patterns[0], q) for q in patterns[1:])
+
+
+def test_model_keeps_a_bounded_number_of_scatter_plans():
+    from warpballoon.model import MAX_PLANS
+
+    tm, pre, radius, model, contact = _round_vessel()
+    st = vessel.start(model, pre.x)
+    nb = model.body().mesh.n_nodes
+    for k in range(MAX_PLANS + 4):
+        contact._start = None if k == 0 else np.roll(contact._start, 1)   # a new pattern each time
+        y = st.x.copy()
+        y[:nb, :2] *= (radius + 1e-6) / radius
+        model.reduced_hessian(y, Control(pressure=10.0), st.history)
+    assert len(model._patterns) <= MAX_PLANS
+
+
+def test_first_contact_step_converges_in_a_quarter_round_lumen():
+    """A quarter model (96 elements) once stalled at 10 Pa on the tissue's round-off floor
+    (residual 1.6e-6 of p·A against tol 1e-6): the pressure floor of the force scale."""
+    import warpballoon.scenes.catheter_wrinkled_lumen as cwl
+    from warpballoon.solvers.newton import newton_solve
+
+    p = {q.name: q.default for q in cwl.PARAMETERS} | {"tissue": "continuum", "aspect": 0.0, "wrinkles": 2}
+    cwl.check(p)
+    mat, free, model, contact, tm, allowed = cwl.build(p)
+    first = vessel.start(model, cwl.prestretched_tissue(cwl._tissue_key(p))[3])
+    guess = cwl.start_guess(model, mat, p, 10.0, limit=0.5 * p["distance"], state=first)
+    st, ok = newton_solve(model, guess, Control(pressure=10.0), tol=vessel.TISSUE_TOL)
+    assert ok and (contact.gaps(st.x) < 0).any()

@@ -37,6 +37,7 @@ import warp as wp
 from .mesh import Mesh
 
 f64 = wp.float64
+MAX_PLANS = 8  # reduced-Hessian scatter plans a Model keeps
 
 
 @wp.kernel
@@ -246,10 +247,15 @@ class Model:
     springs, bending, contact …); ``pressure`` is the optional
     :class:`~warpballoon.loads.PressureTerm` whose pressure or volume a Control sets.  A
     term belongs to one Model only.
+
+    ``pressure_floor`` (Pa) is the smallest pressure the solvers measure residual forces
+    against: a body whose forces carry a round-off floor (a stiff volume penalty times the
+    round-off of absolute positions) cannot meet a relative tolerance at pressures near 0.
     """
 
     def __init__(self, bodies, terms: list, bc: BoundaryConditions | None = None, pressure=None,
-                 density: float = 1.0, material=None, thickness=1.0, device=None):
+                 density: float = 1.0, material=None, thickness=1.0, device=None, pressure_floor: float = 0.0):
+        self.pressure_floor = float(pressure_floor)
         if isinstance(bodies, Mesh):
             bodies = [Body("membrane", bodies, material, thickness, density)]
         elif isinstance(bodies, Body):
@@ -387,6 +393,8 @@ class Model:
         key = tuple(merged)
         plan = self._patterns.get(key)
         if plan is None or plan[0] is not basis:  # the plan holds T's values: rebuild when T changes
+            if len(self._patterns) >= MAX_PLANS:      # patterns that changed (contact): keep the newest
+                self._patterns.pop(next(iter(self._patterns)))
             plan = self._patterns[key] = (basis, *_reduction_plan([nd for _, nd in merged.values()], basis))
         _, scatter, indices, indptr, r = plan
         data = scatter @ np.concatenate([b.ravel() for b, _ in merged.values()])

@@ -27,6 +27,7 @@ from .model import Term
 
 f64 = wp.float64
 _E = np.array([[0.0, 1.0], [-1.0, 0.0]])   # ∂²(u × v)/∂u∂v
+WINDOW = 4  # masters per slave in the Hessian's fixed pattern
 
 
 class SegmentContactTerm(Term):
@@ -40,8 +41,11 @@ class SegmentContactTerm(Term):
         if not stiffness > 0 or not cutoff > 0:
             raise ValueError("contact stiffness and cutoff must be positive")
         self.slaves, self.masters = np.asarray(slaves, int), np.asarray(masters, int)
+        if len(self.masters) < WINDOW:
+            raise ValueError(f"the master polyline needs at least {WINDOW} nodes")
         self.areas = np.asarray(areas, float)
         self.stiffness, self.cutoff, self.name = float(stiffness), float(cutoff), name
+        self._start = None   # first master of each slave's Hessian window: a pattern cache, not physics
 
     # ---- detection ----------------------------------------------------------------
     def pairs(self, x: np.ndarray):
@@ -165,25 +169,35 @@ class SegmentContactTerm(Term):
                           wp.array([e], dtype=f64, device=x.device)], device=x.device)
 
     def hessian_blocks(self, x: wp.array, control=None, history=None) -> tuple[np.ndarray, np.ndarray]:
-        """One 9×9 block per slave on (slave, a, b) of its closest segment (zero when it does
-        not touch), k A (∇g ∇gᵀ + g ∇²g) where it does."""
+        """One block per slave on (slave, a window of ``WINDOW`` consecutive masters): zero
+        when it does not touch, k A (∇g ∇gᵀ + g ∇²g) on its feature's nodes where it does.
+        The windows start around each slave's partner by polar angle and move only when
+        the touching segment leaves them, so the sparsity pattern (and the solver's
+        symbolic analysis) stays the same from one iteration to the next."""
         xn = x.numpy()
         seg, gap, kind = self.pairs(xn)
-        seg_all = np.where(seg >= 0, seg, self._nearest_by_angle(xn))
-        nodes = np.stack([self.slaves, self.masters[seg_all], self.masters[seg_all + 1]], 1)
-        blocks = np.zeros((len(self.slaves), 9, 9))
+        if self._start is None:
+            self._start = np.clip(self._nearest_by_angle(xn) - 1, 0, len(self.masters) - WINDOW)
         active = np.flatnonzero((seg >= 0) & (gap < 0.0))
+        moved = active[(seg[active] < self._start[active]) | (seg[active] + 1 > self._start[active] + WINDOW - 1)]
+        if len(moved):
+            self._start = self._start.copy()
+            self._start[moved] = np.clip(seg[moved] - 1, 0, len(self.masters) - WINDOW)
+        nodes = np.concatenate([self.slaves[:, None], self.masters[self._start[:, None] + np.arange(WINDOW)]], 1)
+        size = 3 * (WINDOW + 1)
+        blocks = np.zeros((len(self.slaves), size, size))
         if len(active):
             g, dg, hg = self._kinematics(xn, active, seg[active], kind[active], gap[active])
             ka = self.stiffness * self.areas[active]
             h2 = ka[:, None, None] * (np.einsum("ei,ej->eij", dg, dg) + g[:, None, None] * hg)
-            idx = np.array([0, 1, 3, 4, 6, 7])
-            blocks[np.ix_(active, idx, idx)] = h2
+            local = 1 + seg[active] - self._start[active]                 # window slot of segment start a
+            slots = np.stack([np.zeros_like(local), local, local + 1], 1)  # (slave, a, b)
+            idx = (3 * slots[:, :, None] + np.arange(2)).reshape(len(active), 6)
+            blocks[active[:, None, None], idx[:, :, None], idx[:, None, :]] = h2
         return blocks, nodes
 
     def _nearest_by_angle(self, x: np.ndarray) -> np.ndarray:
-        """The segment whose polar-angle range holds each slave (the pattern's partner when
-        no segment is close)."""
+        """The segment whose polar-angle range holds each slave."""
         th_m = np.arctan2(x[self.masters][:, 1], x[self.masters][:, 0])
         th_s = np.arctan2(x[self.slaves][:, 1], x[self.slaves][:, 0])
         return np.clip(np.searchsorted(th_m, th_s) - 1, 0, len(self.masters) - 2)

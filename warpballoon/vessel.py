@@ -22,7 +22,10 @@ from .setups import tube_conditions, tube_mesh
 from .solid import LumenPressureTerm, TissueMesh, TissueTerm
 from .solvers.newton import newton_solve
 
-TISSUE_TOL = 1e-6  # the penalty κ times the round-off of absolute positions sets a floor near 1e-8 of p·A
+TISSUE_TOL = 1e-6
+# the penalty κ times the round-off of absolute positions leaves a residual near 1e-15 N on
+# tissue nodes: measured against at least 100 Pa, TISSUE_TOL stays above it at any pressure
+PRESSURE_FLOOR = 100.0
 
 
 def tissue_conditions(tm: TissueMesh, bc: BoundaryConditions, first: int = 0) -> BoundaryConditions:
@@ -39,15 +42,16 @@ def tissue_model(tm: TissueMesh, wall: UrethraWall, length: float, bulk_modulus:
     lumen (the Control's pressure): the pre-stretch and the direct pressurisation."""
     term = TissueTerm(tm, wall, wall.axial_stretch, length, bulk_modulus)
     bc = tissue_conditions(tm, BoundaryConditions(tm.mesh.n_nodes))
-    return Model(Body("tissue", tm.mesh, wall, term.reference_length), [term], bc, LumenPressureTerm(tm, length))
+    return Model(Body("tissue", tm.mesh, wall, term.reference_length), [term], bc, LumenPressureTerm(tm, length),
+                 pressure_floor=PRESSURE_FLOOR)
 
 
 def prestretch(tm: TissueMesh, wall: UrethraWall, length: float = 1.0, bulk_modulus: float = 50e6,
-               steps: int = 4, tol: float = 1e-8) -> State:
+               steps: int = 4, tol: float = TISSUE_TOL) -> State:
     """The tissue brought from the ex-vivo mesh to the wall's axial stretch λz with the
-    lumen and outer surfaces free (no pressure), in ``steps`` equal increments of λz (the
-    paper's ramp), each by Newton from the last scaled by the isotropic matrix's answer
-    r ∝ 1/√λz.  Returns the State of :func:`tissue_model` at λz; raises RuntimeError if an
+    lumen and outer surfaces free (no pressure; residuals against the model's pressure
+    floor), in ``steps`` equal increments of λz (the paper's ramp), each by Newton from
+    the last scaled by the isotropic matrix's answer r ∝ 1/√λz.  Returns the State of :func:`tissue_model` at λz; raises RuntimeError if an
     increment does not converge."""
     x = tm.mesh.vertices.copy()
     lz_prev = 1.0
@@ -57,8 +61,7 @@ def prestretch(tm: TissueMesh, wall: UrethraWall, length: float = 1.0, bulk_modu
         st = model.initial_state()
         st.x = x.copy()
         st.x[:, :2] *= np.sqrt(lz_prev / lz)
-        scale = wall.dense.c * model.pressure.mean_nodal_area(st.x)
-        st, ok = newton_solve(model, st, Control(pressure=0.0), tol=tol, scale=scale)
+        st, ok = newton_solve(model, st, Control(pressure=0.0), tol=tol)
         if not ok:
             raise RuntimeError(f"the tissue pre-stretch did not converge at λz = {lz:.4f} "
                                f"(residual {st.residual:.2e})")
@@ -88,7 +91,7 @@ def balloon_in_vessel(radius: float, thickness: float, material: Material, lengt
     tube_conditions(bm, bc)
     tissue_conditions(tm, bc, first=nb)
     model = Model([Body("membrane", bm, material, thickness), Body("tissue", tm.mesh, wall, tissue.reference_length)],
-                  [membrane, tissue, contact], bc, PressureTerm(bm, "tube_z"))
+                  [membrane, tissue, contact], bc, PressureTerm(bm, "tube_z"), pressure_floor=PRESSURE_FLOOR)
     return model, contact
 
 

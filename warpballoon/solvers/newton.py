@@ -34,9 +34,9 @@ ARMIJO = 1e-4
 
 
 def force_scale(model: Model, x: np.ndarray, pressure: float) -> float:
-    """Pressure-force scale |p|·(mean current nodal area of the loaded surface), N:
-    residuals are measured in it."""
-    return max(abs(pressure), 1e-300) * model.pressure.mean_nodal_area(x)
+    """Pressure-force scale max(|p|, the model's ``pressure_floor``)·(mean current nodal
+    area of the loaded surface), N: residuals are measured in it."""
+    return max(abs(pressure), model.pressure_floor, 1e-300) * model.pressure.mean_nodal_area(x)
 
 
 def residual_norms(model: Model, x: np.ndarray, control: Control, history: dict) -> tuple[np.ndarray, float, float]:
@@ -59,7 +59,7 @@ class NewtonStats:
 
 
 def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1e-8, max_iter: int = 60,
-                 solver=None, stats: NewtonStats | None = None, scale: float | None = None) -> tuple[State, bool]:
+                 solver=None, stats: NewtonStats | None = None) -> tuple[State, bool]:
     """Solve one load step from ``state`` under ``control`` (pressure, volume or gas: see
     :class:`~warpballoon.model.Control`).
 
@@ -67,8 +67,8 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
     analysis is reused across steps; default a fresh one).  Converged when the largest
     nodal residual force is below ``tol`` × the pressure-force scale and, under volume or
     gas control, |V − G(p)| < ``tol`` · |G(p)| (the target volume).  Returns (new state,
-    converged).  A pressure-controlled step at p = 0 has no force scale: give a pressure,
-    or ``scale`` (N), a fixed force scale for the convergence test and the merit.
+    converged).  A pressure-controlled step at p = 0 has no force scale unless the model
+    has a ``pressure_floor``.
     """
     if model.pressure is None:
         raise ValueError("newton_solve needs a model with a pressure term")
@@ -92,15 +92,14 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
     # the merit function's force scale is fixed for the solve (a scale that moved with p
     # would reward steps towards p = 0); from a stress-free start it is set by the first
     # Newton step's pressure
-    merit_scale = [scale or (force_scale(model, x, p) if p != 0.0 else None)]
-    scale_of = (lambda x, p: scale) if scale else (lambda x, p: force_scale(model, x, p))
+    merit_scale = [force_scale(model, x, p) if p != 0.0 or model.pressure_floor > 0 else None]
 
     def measure(x, p):
         """(forces, constraint, max-norm error, squared scaled residual, potential)."""
         t0 = time.perf_counter()
         f, fmax, energy = residual_norms(model, x, control.at(pressure=p), history)
         stats.forces += time.perf_counter() - t0
-        err = fmax / scale_of(x, p)
+        err = fmax / force_scale(model, x, p)
         fs = merit_scale[0] or 1.0
         merit = float(np.sum((f / fs) ** 2)) if merit_scale[0] or fmax == 0.0 else np.inf
         c = 0.0
