@@ -86,7 +86,7 @@ from functools import lru_cache
 from warpballoon import solid, vessel
 from warpballoon.colliders import WrinkledLumen
 from warpballoon.contact import ContactTerm, WallLaw
-from warpballoon.io import ObservablesCSV, RunRecorder, write_table
+from warpballoon.io import ObservablesCSV, RunRecorder, VTUSeries, write_table
 from warpballoon.materials import Ogden
 from warpballoon.model import Model
 from warpballoon.plots import plot_curves, render_cross_sections
@@ -430,11 +430,11 @@ def run_free(p: dict, mat, free: Model, loads: np.ndarray, out: Path, progress: 
     return rows
 
 
-def tissue_measures(model: Model, contact, x: np.ndarray, x_pre: np.ndarray, n_copies: float) -> dict:
+def tissue_measures(model: Model, x: np.ndarray, x_pre: np.ndarray, n_copies: float) -> dict:
     """Per-step quantities of the continuum tissue (whole circumference for the perimeter;
     stresses in the dense layer; displacement from the pre-stretched state)."""
     tissue = model.body("tissue")
-    term = model.terms[1]
+    term = model.term("tissue")
     xt = x[tissue.nodes]
     lumen = xt[term.tm.lumen][:, :2]
     radii = np.linalg.norm(lumen, axis=1)
@@ -461,7 +461,8 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     free_rows = run_free(p, mat, free, loads, out, progress) if p["free_inflation"] else []
     t_free = time.perf_counter() - t0
     writer = ObservablesCSV(out / "observables.csv")
-    rec = RunRecorder(writer, model, out / "vtu" if p["vtu"] and not continuum else None)
+    rec = RunRecorder(writer, model, out / "vtu" if p["vtu"] else None)
+    tissue_vtu = VTUSeries(out / "vtu_tissue", lumen.quads, "quad") if p["vtu"] and continuum else None
     rows, sections = [], {}
     render_at = sorted(p["render_at"])
     sensors = Sensors(model.mesh.vertices, ring, p["sensor_angles"], p["sensor_width"],
@@ -471,7 +472,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
 
     def on_step(k, s):
         gap = nodal_gaps(model, contact, s.x)
-        extra = tissue_measures(model, contact, s.x, x_pre, n_copies) if continuum else {}
+        extra = tissue_measures(model, s.x, x_pre, n_copies) if continuum else {}
         row = {"step": k, **measure(model, s, ring, gap, n_copies), **extra, "allowed_penetration_m": allowed,
                "iterations": s.iterations, "fire_fallbacks": s.extra.get("fire_fallbacks", 0),
                "predictor_discarded": s.extra.get("predictor_discarded", 0)}
@@ -479,11 +480,16 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         sensor_writer.write({"step": k, "pressure_Pa": s.pressure, **reading})
         rec.step(row, s)
         rows.append({**row, **reading})
+        tissue = model.term("tissue").stresses(s.x[model.body("tissue").nodes]) if continuum else None
+        if tissue_vtu is not None:
+            xt = s.x[model.body("tissue").nodes]
+            tissue_vtu.write(float(k), xt, {"displacement_from_prestretch_m": xt - x_pre},
+                             {"sigma1_Pa": tissue["sigma1"], "von_mises_Pa": tissue["von_mises"],
+                              "fibre_stretch": tissue["fibre_stretch"], "layer": tissue["layer"]})
         for pr in render_at:
             if pr not in sections and s.pressure >= pr - 1e-9:
                 sections[pr] = (s.pressure, s.x.copy(), obs.cauchy_stresses(model, s)[:, 0],
-                                model.terms[1].stresses(s.x[model.body("tissue").nodes])["sigma1"]
-                                if continuum else None)
+                                tissue["sigma1"] if continuum else None)
         bar.update(1)
 
     t1 = time.perf_counter()
@@ -500,6 +506,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         writer.close()
         sensor_writer.close()
     t_lumen = time.perf_counter() - t1
+    direct = run_direct(p, loads, max(r["tip_radial_deflection_m"] for r in rows), out) if continuum else []
     maxima = summarize(rows, free_rows)
     summary = dict(maxima)
     summary.update({"steps": len(rows) - 1, "iterations": int(sum(r["iterations"] for r in rows[1:])),
@@ -513,6 +520,8 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
                         "max_tissue_J_error": float(max(r["tissue_max_J_error"] for r in rows)),
                         "max_tissue_principal_stress_Pa": float(max(r["tissue_max_principal_stress_Pa"] for r in rows))})
     _figures(out, p, rows, free_rows, sections, model, lumen, maxima)
+    if continuum:
+        plot_dense_stress(out / "fig7d_dense_stress.png", p, rows, direct)
     if free_rows:
         est = lumped_estimates(p, mat, rows, free_rows, None if continuum else contact.wall)
         write_table(out / "lumped_estimates.csv", {k: [np.nan if e[k] is None else e[k] for e in est["table"]]
@@ -529,6 +538,51 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         summary["report"].append(f"free inflation vs cylinder reference: largest pressure error "
                                  f"{100 * summary['free_max_pressure_error']:.3f} %")
     return summary
+
+
+class _FarEnough(Exception):
+    pass
+
+
+def run_direct(p: dict, loads: np.ndarray, deflection: float, out: Path) -> list[dict]:
+    """The same pre-stretched tissue with the pressure on its lumen and no balloon (seed 001
+    Fig. 7d's "direct tissue pressurisation"), on the same schedule until the tip has
+    deflected as far as the balloon took it (``deflection``, m); ``direct_pressurisation.csv``."""
+    tm, wall, _, x_pre = prestretched_tissue(_tissue_key(p))
+    model = vessel.tissue_model(tm, wall, 1.0, p["bulk_modulus"])
+    st = model.initial_state()
+    st.x = x_pre.copy()
+    st.volume = model.volume(st.x)
+    rows = []
+    writer = ObservablesCSV(out / "direct_pressurisation.csv")
+
+    def on_step(k, s):
+        m = tissue_measures(model, s.x, x_pre, copies(p))
+        row = {"pressure_Pa": s.pressure, **m, "iterations": s.iterations}
+        writer.write(row)
+        rows.append(row)
+        if m["tip_radial_deflection_m"] >= deflection:
+            raise _FarEnough
+
+    try:
+        continuation(model, st, "pressure", loads, tol=vessel.TISSUE_TOL, on_step=on_step)
+    except _FarEnough:
+        pass
+    finally:
+        writer.close()
+    return rows
+
+
+def plot_dense_stress(path: Path, p: dict, rows: list[dict], direct: list[dict]) -> None:
+    """Seed 001 Fig. 7d: the dense layer's largest σ1 against the tip's radial deflection
+    over its pre-stretched radius, balloon-induced and by direct lumen pressure."""
+    r_tip = float(prestretched_tissue(_tissue_key(p))[2][-1])
+    curves = [{"x": [r["tip_radial_deflection_m"] / r_tip for r in rs],
+               "y": [r["tissue_max_principal_stress_Pa"] / 1e3 for r in rs], "label": label}
+              for rs, label in ((rows, f"balloon-induced (BTh {p['thickness'] * 1e6:g} µm)"),
+                                (direct, "direct lumen pressurisation"))]
+    plot_curves(path, "tip deflection / pre-stretched tip radius [-]", "dense-layer σ1 max [kPa]", curves,
+                f"Dense-layer stress, {p['wrinkles']} wrinkles, {p['tissue_set']} tissue (seed 001 Fig. 7d)")
 
 
 def summarize(rows: list[dict], free_rows: list[dict]) -> dict:

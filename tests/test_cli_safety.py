@@ -243,3 +243,27 @@ def test_overwrite_never_takes_a_foreign_summary_for_a_run(tmp_path):
         with pytest.raises(BadInput, match="no warpballoon run"):
             prepare_folder(folder, overwrite=overwrite)
     assert sorted(p.relative_to(folder) for p in folder.rglob("*")) == before
+
+
+def test_a_warning_from_the_run_is_shown_once_and_the_run_finishes(tmp_path, capsys):
+    """execute() showed the run's warnings inside its recording context, so each one was
+    recorded again into the list being shown: a numpy RuntimeWarning in a scene grew the
+    memory without end."""
+    import types
+    import warnings
+
+    from warpballoon.scene import Param, execute
+    from warpballoon.solvers.loadstep import SnapThrough
+
+    def run(p, out, progress=True):
+        warnings.warn("overflow encountered in multiply", RuntimeWarning)
+        warnings.warn(SnapThrough("jumped", {"pressure_Pa": 1.0}))
+        return {"value": p["x"]}
+
+    scene = types.SimpleNamespace(NAME="warns", PARAMETERS=[Param("x", 1.0, "-", "a number")], run=run)
+    with warnings.catch_warnings(record=True) as shown:
+        warnings.simplefilter("always")
+        summary = execute(scene, [], tmp_path / "run", progress=False)
+    assert summary["status"] == "ok" and summary["value"] == 1.0
+    assert summary["snap_through"] == [{"pressure_Pa": 1.0}]
+    assert [str(w.message) for w in shown if w.category is RuntimeWarning] == ["overflow encountered in multiply"]

@@ -51,9 +51,9 @@ class ObservablesCSV:
 class VTUSeries:
     """``DIR/vtu/step_NNNN.vtu`` files plus ``DIR/series.pvd`` listing them (ParaView time series)."""
 
-    def __init__(self, folder: Path, triangles: np.ndarray):
+    def __init__(self, folder: Path, cells: np.ndarray, cell_type: str = "triangle"):
         self.folder = Path(folder)
-        self.triangles = triangles
+        self.cells, self.cell_type = cells, cell_type
         self.entries: list[tuple[float, str]] = []
 
     def write(self, time: float, points: np.ndarray, point_data: dict, cell_data: dict) -> None:
@@ -61,7 +61,7 @@ class VTUSeries:
 
         (self.folder / "vtu").mkdir(parents=True, exist_ok=True)
         name = f"vtu/step_{len(self.entries):04d}.vtu"
-        mesh = meshio.Mesh(points, [("triangle", self.triangles)], point_data=point_data,
+        mesh = meshio.Mesh(points, [(self.cell_type, self.cells)], point_data=point_data,
                            cell_data={k: [np.asarray(v)] for k, v in cell_data.items()})
         mesh.write(self.folder / name)
         self.entries.append((time, name))
@@ -114,11 +114,13 @@ def write_table(path: Path, columns: dict) -> None:
 
 
 class RunRecorder:
-    """Per step: a row in ``observables.csv`` and a VTU frame with stretch, thickness, stress."""
+    """Per step: a row in ``observables.csv`` and a VTU frame of the membrane (the model's
+    first body) with stretch, thickness, stress."""
 
     def __init__(self, csv_writer: ObservablesCSV, model, vtu_folder: Path | None = None):
         self.csv, self.model = csv_writer, model
-        self.vtu = VTUSeries(vtu_folder, model.mesh.triangles) if vtu_folder is not None else None
+        self.body = model.body()
+        self.vtu = VTUSeries(vtu_folder, self.body.mesh.triangles) if vtu_folder is not None else None
 
     def step(self, row: dict, state, point_data: dict | None = None) -> None:
         """Write ``row`` and, with a VTU folder, the frame plus any extra nodal fields."""
@@ -128,8 +130,9 @@ class RunRecorder:
         if self.vtu is not None:
             lam = obs.stretches(self.model, state)
             sig = obs.cauchy_stresses(self.model, state)
-            self.vtu.write(float(row.get("step", len(self.vtu.entries))), state.x,
-                           {"displacement_m": state.x - self.model.mesh.vertices, **(point_data or {})},
+            x = state.x[self.body.nodes]
+            self.vtu.write(float(row.get("step", len(self.vtu.entries))), x,
+                           {"displacement_m": x - self.body.mesh.vertices, **(point_data or {})},
                            {"stretch_1": lam[:, 0], "stretch_2": lam[:, 1],
                             "thickness_m": obs.thickness(self.model, state),
                             "cauchy_stress_1_Pa": sig[:, 0], "cauchy_stress_2_Pa": sig[:, 1]})

@@ -300,6 +300,13 @@ class Model:
                 return b
         raise KeyError(f"no body {name!r}; bodies: {[b.name for b in self.bodies]}")
 
+    def term(self, name: str) -> Term:
+        """The term called ``name``."""
+        for t in self.terms:
+            if t.name == name:
+                return t
+        raise KeyError(f"no term {name!r}; terms: {[t.name for t in self.terms]}")
+
     @property
     def shear_modulus(self) -> float:
         """Largest small-strain shear modulus of the bodies' materials, Pa (1 if none)."""

@@ -356,18 +356,20 @@ def execute(scene, sets, out, progress: bool = True, overwrite: bool = False, al
         raise BadInput(f"cannot write to the output folder {out}: {exc.strerror or exc}") from exc
     t0 = time.perf_counter()
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", SnapThrough)
-            try:
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", SnapThrough)
                 summary.update(scene.run(params, out, progress) or {})
-            finally:
-                jumps = [w.message for w in caught if issubclass(w.category, SnapThrough)]
-                summary["snap_through"] = [j.record for j in jumps if j.record]
-                for w in caught:  # the rest are not ours to swallow
-                    if not issubclass(w.category, SnapThrough):
-                        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
-                for j in jumps:
-                    print(f"warning: {j}", file=sys.stderr)
+        finally:
+            # outside the recording context: shown there, each would be recorded again into
+            # the list being shown (a loop that filled the memory)
+            jumps = [w.message for w in caught if issubclass(w.category, SnapThrough)]
+            summary["snap_through"] = [j.record for j in jumps if j.record]
+            for w in caught:  # the rest are not ours to swallow
+                if not issubclass(w.category, SnapThrough):
+                    warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+            for j in jumps:
+                print(f"warning: {j}", file=sys.stderr)
         summary["status"] = "ok"
     except BaseException as exc:  # the summary records why, the caller still sees the error
         summary["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
