@@ -8,8 +8,10 @@ paper does not give aspectR; the default 0.1 mm (wrinkle depth 0.2 mm peak to va
 up parallel interface curves (its section 2.2.2).  The balloon is a cylinder of radius
 meanR − aspectR − distance (eqs. 23–24), distance 1 µm, 4-term Ogden PDMS (Table 1).
 
-Model: a quarter of the cross-section with symmetry planes x = 0 and y = 0, one element
-long with both ends on symmetry planes z = const (the axial ends held by symmetry: plane
+Model: half a wrinkle of the cross-section, from a valley (θ = 0) to a tip (θ = π/N),
+bounded by two symmetry planes, so any wrinkle count N ≥ 2 works (a quarter for a round
+lumen, aspect 0, with N < 2); the mesh density ``n_theta`` counts elements per quarter
+circumference.  One element long, with both ends on symmetry planes z = const (the axial ends held by symmetry: plane
 strain, axial stretch 1).  The membrane is the balloon's mid-surface, so "outer balloon
 surface" is that surface.  Frictionless contact (as in the paper) with the rigid lumen
 (``tissue=rigid``, default).
@@ -46,9 +48,11 @@ largest penetration ``penetration`` × the balloon's element size at ``max_press
 one Newton system over both bodies (:mod:`warpballoon.vessel`).  Per step the CSV adds
 the lumen perimeter and radii, the dense layer's largest σ1 and von Mises stress, the
 largest fibre stress, the tissue's largest displacement from the pre-stretched state, the
-tip's radial deflection and the largest |J̄ − 1|.  Not yet for this option: the VTU
-series (``vtu`` is ignored), the E_tiss true value of the lumped estimates, and the
-rigid and lumped walls still use the quarter model (wrinkles a multiple of 4).
+tip's radial deflection and the largest |J̄ − 1|; ``direct_pressurisation.csv`` the same
+tissue with the pressure on its lumen and no balloon, for Fig. 7d
+(``fig7d_dense_stress.png``); with ``vtu`` the tissue's own series ``vtu_tissue/`` (σ1,
+von Mises, fibre stretch, layer).  The lumped estimates' E_tiss true value is left empty
+(a continuum has no single wall law).
 
 Pressure ramp: ``fine_step`` (10 Pa) steps up to ``fine_until`` (2 kPa), where the balloon is
 compliant, then steps growing by ``growth`` per step to ``max_pressure`` (15 kPa); each
@@ -93,7 +97,7 @@ from warpballoon.plots import plot_curves, render_cross_sections
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.reference.hgo import URETHRA_WALLS, bilayer_tube_pressure, ring_pressure
 from warpballoon.scene import Param, script_main
-from warpballoon.setups import tube_model
+from warpballoon.setups import tube_mesh, tube_model
 from warpballoon.solvers.loadstep import continuation
 
 NAME = "catheter_wrinkled_lumen"
@@ -103,12 +107,12 @@ MAX_AXIAL_STRETCH = 3.0
 PARAMETERS = [
     Param("mean_radius", 1.111e-3, "m", "mean inner lumen radius meanR"),
     Param("aspect", 0.1e-3, "m", "wrinkle amplitude aspectR (not given in the paper)"),
-    Param("wrinkles", 12, "-", "number of wrinkles over 360° (multiple of 4 for the quarter model)"),
+    Param("wrinkles", 12, "-", "number of wrinkles over 360° (any >= 2; a half-wrinkle sector is modelled)"),
     Param("distance", 1e-6, "m", "initial gap between balloon and wrinkle tips"),
     Param("thickness", 0.5e-6, "m", "balloon wall thickness BTh"),
     Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r (seed 001 Table 1)"),
     Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r"),
-    Param("n_theta", 96, "-", "elements around the quarter circumference"),
+    Param("n_theta", 96, "-", "mesh density: elements per quarter circumference (the sector takes its share)"),
     Param("max_pressure", 15e3, "Pa", "final pressure"),
     Param("fine_step", 10.0, "Pa", "pressure step in the compliant range"),
     Param("fine_until", 2e3, "Pa", "end of the compliant range"),
@@ -140,9 +144,9 @@ def check(p: dict) -> None:
         raise ValueError(f"aspect must lie in [0, mean_radius - distance), got {p['aspect']} m")
     if p["tissue"] not in ("rigid", "compliant", "continuum"):
         raise ValueError(f"tissue must be rigid, compliant or continuum, got {p['tissue']!r}")
+    if p["wrinkles"] < 2 and p["aspect"] > 0:
+        raise ValueError(f"wrinkles must be >= 2 (or aspect = 0 for a round lumen), got {p['wrinkles']}")
     if p["tissue"] == "continuum":
-        if p["wrinkles"] < 2 and p["aspect"] > 0:
-            raise ValueError(f"wrinkles must be >= 2 (or aspect = 0 for a round lumen), got {p['wrinkles']}")
         if not 0 < p["axial_stretch"] <= MAX_AXIAL_STRETCH:
             raise ValueError(f"axial_stretch must be positive and at most {MAX_AXIAL_STRETCH:g} (the tissue "
                              f"parameters were fitted near 1.3), got {p['axial_stretch']}")
@@ -158,8 +162,6 @@ def check(p: dict) -> None:
         for key in ("tissue_dense_elements", "tissue_loose_elements"):
             if int(p[key]) < 1:
                 raise ValueError(f"{key} must be >= 1, got {p[key]}")
-    elif p["wrinkles"] < 4 or p["wrinkles"] % 4:
-        raise ValueError(f"wrinkles must be a positive multiple of 4 for the quarter model, got {p['wrinkles']}")
     if p["tissue_set"] not in URETHRA_WALLS:
         raise ValueError(f"tissue_set must be one of {sorted(URETHRA_WALLS)}, got {p['tissue_set']!r}")
     if p["wall_law"] not in ("tube", "ring"):
@@ -179,13 +181,14 @@ def check(p: dict) -> None:
 
 
 def size_estimate(p: dict) -> dict:
-    """A quarter ring of n_theta elements, one element long (:func:`warpballoon.mesh.cylinder`),
-    inflated on the pressure schedule in the lumen and freely."""
-    nodes = 2 * (p["n_theta"] + 1)
+    """The sector's ring of elements, one element long (:func:`warpballoon.mesh.cylinder`),
+    inflated on the pressure schedule in the lumen (and freely: the quarter ring), with the
+    tissue's mapped mesh for continuum tissue."""
+    n_s = sector_elements(p)
+    nodes = 2 * (n_s + 1)
     steps = len(schedule(p)) * (2 if p["free_inflation"] else 1)
-    triangles = 2 * p["n_theta"]
+    triangles = 2 * n_s
     if p["tissue"] == "continuum":  # the sector's balloon and its tissue (one node row per radial element)
-        n_s = sector_elements(p)
         nodes = 2 * (n_s + 1) + (n_s + 1) * (p["tissue_dense_elements"] + p["tissue_loose_elements"] + 1)
         triangles = 2 * n_s * (1 + p["tissue_dense_elements"] + p["tissue_loose_elements"])
     return {"nodes": nodes, "triangles": triangles, "node_steps": nodes * steps}
@@ -210,7 +213,7 @@ def balloon_radius(p: dict) -> float:
 
 def copies(p: dict) -> float:
     """How many modelled segments make the whole circumference."""
-    return 2.0 * max(p["wrinkles"], 2) if p["tissue"] == "continuum" else QUARTER
+    return 2.0 * max(p["wrinkles"], 2)
 
 
 def sector_elements(p: dict) -> int:
@@ -238,7 +241,9 @@ def prestretched_tissue(key: tuple):
 
 
 def build(p: dict):
-    """The quarter balloon model (free) and the same model in contact with the lumen."""
+    """The quarter balloon model (free), the half-wrinkle sector in contact with the lumen
+    (rigid, lumped or continuum tissue), the contact term, the lumen (the collider, or the
+    tissue mesh) and the allowed penetration (m; None for the lumped wall)."""
     mat = Ogden(p["mu"], p["alpha"])
     r0 = balloon_radius(p)
     length = 0.5 * np.sqrt(3.0) * 0.5 * np.pi * r0 / p["n_theta"]  # near-equilateral elements
@@ -252,17 +257,19 @@ def build(p: dict):
         return mat, free, model, contact, tm, allowed
     lumen = WrinkledLumen(p["mean_radius"], p["aspect"], p["wrinkles"],
                           distance="euclidean" if p["tissue"] == "rigid" else "radial")
-    x = free.mesh.vertices
-    e = free.mesh.edges()
+    angle, n_s = solid.sector_angle(p["wrinkles"]), sector_elements(p)
+    sector = tube_mesh(r0, length, n_s, 1, angle)
+    x = sector.vertices
+    e = sector.edges()
     h_e = float(np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1).mean())
     allowed = p["penetration"] * h_e
     if p["tissue"] == "rigid":
-        contact = ContactTerm(free.mesh, lumen, friction=0.0)
+        contact = ContactTerm(sector, lumen, friction=0.0)
         contact.calibrate(x, p["max_pressure"], allowed)
     else:
-        contact = ContactTerm(free.mesh, lumen, friction=0.0, wall=wall_law(p))
+        contact = ContactTerm(sector, lumen, friction=0.0, wall=wall_law(p))
         allowed = None
-    model = tube_model(r0, p["thickness"], mat, length, p["n_theta"], 1, extra_terms=[contact])
+    model = tube_model(r0, p["thickness"], mat, length, n_s, 1, extra_terms=[contact], sector_angle=angle)
     return mat, free, model, contact, lumen, allowed
 
 
@@ -285,7 +292,7 @@ def nodal_gaps(model: Model, contact, x: np.ndarray) -> np.ndarray:
     return gap
 
 
-def measure(model: Model, state, ring: np.ndarray, nodal_gap: np.ndarray, n_copies: float = QUARTER) -> dict:
+def measure(model: Model, state, ring: np.ndarray, nodal_gap: np.ndarray, n_copies: float) -> dict:
     """CCF, BAF and the quantities they are made of, for the whole circumference
     (``n_copies`` modelled segments); the balloon is the model's first body."""
     x = state.x
@@ -453,7 +460,7 @@ def tissue_measures(model: Model, x: np.ndarray, x_pre: np.ndarray, n_copies: fl
 def run(p: dict, out: Path, progress: bool = True) -> dict:
     mat, free, model, contact, lumen, allowed = build(p)
     loads = schedule(p)
-    ring = model.mesh.node_sets["end_0"] if p["tissue"] != "continuum" else model.body().mesh.node_sets["end_0"]
+    ring = model.body().mesh.node_sets["end_0"]
     continuum = p["tissue"] == "continuum"
     n_copies = copies(p)
     x_pre = prestretched_tissue(_tissue_key(p))[3] if continuum else None
@@ -466,7 +473,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     rows, sections = [], {}
     render_at = sorted(p["render_at"])
     sensors = Sensors(model.mesh.vertices, ring, p["sensor_angles"], p["sensor_width"],
-                      np.degrees(lumen.angle) if continuum else None)
+                      np.degrees(solid.sector_angle(p["wrinkles"])))
     sensor_writer = ObservablesCSV(out / "sensors.csv")
     bar = tqdm(total=len(loads) + 1, desc=f"{NAME} lumen", disable=not progress, leave=False)
 
@@ -630,6 +637,7 @@ def render_sections(path: Path, sections: dict, model: Model, lumen, p: dict) ->
     edge_tri = np.flatnonzero(in_ring.sum(axis=1) == 2)
     edges = np.array([t[k][in_ring[k]] for k in edge_tri])
     continuum = p["tissue"] == "continuum"
+    angle = solid.sector_angle(p["wrinkles"])
     panels = []
     for target, (pressure, x, sigma, tissue_sigma) in sorted(sections.items()):
         sec = {"pressure": pressure, "balloon": x[edges][:, :, :2], "balloon_sigma1": sigma[edge_tri]}
@@ -637,10 +645,9 @@ def render_sections(path: Path, sections: dict, model: Model, lumen, p: dict) ->
             xt = x[model.body("tissue").nodes]
             sec.update(tissue=xt[lumen.quads][:, :, :2], tissue_sigma1=tissue_sigma, wall=xt[lumen.lumen][:, :2])
         else:
-            th = np.linspace(0.0, 0.5 * np.pi, 361)
+            th = np.linspace(0.0, angle, 361)
             sec["wall"] = lumen.curve(th)[:, :2]
         panels.append(sec)
-    angle = lumen.angle if continuum else 0.5 * np.pi
     render_cross_sections(path, panels, angle, f"{p['tissue']} tissue, BTh {p['thickness'] * 1e6:g} µm, "
                                                f"{p['wrinkles']} wrinkles")
 
@@ -667,7 +674,7 @@ def sweep_report(out: Path, table: list[dict]) -> None:
         runs.append((params, rows, r))
     if not runs:
         return
-    lumen_of = lambda prm: (prm["wrinkles"], prm["aspect"], prm.get("tissue", "rigid"))
+    lumen_of = lambda prm: (prm["wrinkles"], prm["aspect"], tissue_label(prm))
     groups = {}
     for prm, rows, r in runs:
         groups.setdefault(lumen_of(prm), []).append((prm, rows, r))
@@ -685,7 +692,7 @@ def sweep_report(out: Path, table: list[dict]) -> None:
             ax.legend(fontsize=8)
         fig.suptitle(f"{wrinkles} wrinkles, aspectR {aspect * 1e3:g} mm, {tissue} tissue (seed 001 Fig. 5)")
         fig.tight_layout()
-        fig.savefig(out / f"fig5_{wrinkles}wrinkles_{tissue}.png")
+        fig.savefig(out / f"fig5_{wrinkles}wrinkles_{tissue.replace(' ', '_')}.png")
         plt.close(fig)
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), dpi=120)
     colours = {}
@@ -693,7 +700,7 @@ def sweep_report(out: Path, table: list[dict]) -> None:
         members = sorted(members, key=lambda m: m[0]["thickness"])
         th = [m[0]["thickness"] * 1e6 for m in members]
         colour = colours.setdefault(wrinkles, f"C{len(colours)}")
-        style = "-" if tissue == "compliant" else "--"
+        style = {"rigid": "--", "compliant": "-"}.get(tissue.split()[0], ":")
         lab = f"{wrinkles} wrinkles, {tissue}"
         get = lambda key: [np.nan if m[2].get(key) in (None, "") else float(m[2][key]) for m in members]
         axes[0].plot(th, get("max_baf"), "o" + style, color=colour, label=lab)
@@ -712,13 +719,73 @@ def sweep_report(out: Path, table: list[dict]) -> None:
     fig.savefig(out / "fig7_maxima.png")
     plt.close(fig)
     (out / "findings.md").write_text(findings(groups))
+    compare_tissues(out, runs)
+
+
+def tissue_label(prm: dict) -> str:
+    """The tissue model of a run as the sweep figures name it ("rigid", "compliant sample1" …)."""
+    tissue = prm.get("tissue", "rigid")
+    return tissue if tissue == "rigid" else f"{tissue} {prm.get('tissue_set', 'average')}"
+
+
+def _curves(rows, label: str, colour: str) -> list[dict]:
+    pk = [float(x["pressure_Pa"]) / 1e3 for x in rows]
+    return [{"x": pk, "y": [float(x["baf"]) if x["baf"] else np.nan for x in rows], "label": "BAF " + label,
+             "color": colour},
+            {"x": pk, "y": [float(x["ccf"]) for x in rows], "label": "CCF " + label, "color": colour,
+             "linestyle": "--"}]
+
+
+def compare_tissues(out: Path, runs: list) -> None:
+    """Sweep figures across tissue models at equal lumen and thickness: rigid, lumped and
+    continuum tissue (``fig_tissue_models.png``), and seed 001 Fig. 9, sample 1 against the
+    average parameters with the relative differences of the maxima (``fig9_tissue_sets.png``,
+    ``fig9_relative_differences.csv``)."""
+    from warpballoon.plots import plot_panels
+
+    by_case = {}
+    for prm, rows, r in runs:
+        by_case.setdefault((prm["wrinkles"], prm["aspect"], prm["thickness"]), []).append((prm, rows, r))
+    models, sets, diffs = [], [], []
+    for (wrinkles, aspect, th), members in sorted(by_case.items()):
+        title = f"{wrinkles} wrinkles, BTh {th * 1e6:g} µm"
+        kinds = {m[0].get("tissue", "rigid"): m for m in members
+                 if m[0].get("tissue", "rigid") == "rigid" or m[0].get("tissue_set", "average") == "average"}
+        if len(kinds) > 1:
+            models.append({"title": title, "curves": [c for k, (name, (prm, rows, _)) in enumerate(sorted(kinds.items()))
+                                                      for c in _curves(rows, name, f"C{k}")]})
+        for tissue in ("compliant", "continuum"):
+            pair = {m[0].get("tissue_set"): m for m in members if m[0].get("tissue") == tissue}
+            if {"average", "sample1"} <= set(pair):
+                sets.append({"title": f"{title}, {tissue}",
+                             "curves": _curves(pair["average"][1], "average", "C0")
+                             + _curves(pair["sample1"][1], "sample 1", "C3")})
+                row = {"wrinkles": wrinkles, "thickness_m": th, "tissue": tissue}
+                for key in ("max_baf", "max_ccf"):
+                    a, b = (float(pair[s][2][key]) if pair[s][2].get(key) not in (None, "") else np.nan
+                            for s in ("average", "sample1"))
+                    row[f"{key}_average"], row[f"{key}_sample1"] = a, b
+                    row[f"{key}_relative_difference"] = (b - a) / a
+                diffs.append(row)
+    if models:
+        plot_panels(out / "fig_tissue_models.png", models, "inflation pressure [kPa]", "BAF, CCF [-]",
+                    "Rigid, lumped (compliant) and continuum tissue, average parameters")
+    if sets:
+        plot_panels(out / "fig9_tissue_sets.png", sets, "inflation pressure [kPa]", "BAF, CCF [-]",
+                    "Sample 1 against the average tissue parameters (seed 001 Fig. 9)")
+        write_table(out / "fig9_relative_differences.csv", {k: [d[k] for d in diffs] for k in diffs[0]})
 
 
 def findings(groups: dict) -> str:
-    """The paper's semi-quantitative findings (section 4.1) checked on every lumen of a sweep."""
+    """The paper's semi-quantitative findings (section 4.1) checked on every lumen of a sweep:
+    the BAF peak below 2 kPa and its return towards 1, thinner balloons peaking higher (with
+    the exponent n of a least-squares fit of max BAF − 1 ∝ BThⁿ; the paper suggests a cubic
+    dependence), full contact, and whether CCF falls after its maximum for the thinnest
+    balloon (final CCF over max CCF)."""
     lines = ["# Seed 001 findings on this sweep", "",
              "| lumen | max BAF below 2 kPa | BAF falls back (final − 1 < ½ (max − 1)) | thinner → higher max BAF "
-             "| full contact (max CCF ≥ 0.99) |", "|---|---|---|---|---|"]
+             "| fitted n, max BAF − 1 ∝ BThⁿ | full contact (max CCF ≥ 0.99) | thinnest: final CCF / max CCF |",
+             "|---|---|---|---|---|---|---|"]
     for (wrinkles, aspect, tissue), members in sorted(groups.items()):
         members = sorted(members, key=lambda m: m[0]["thickness"])
         res = [m[2] for m in members]
@@ -727,10 +794,16 @@ def findings(groups: dict) -> str:
         back = all(num(r, "final_baf") - 1 < 0.5 * (num(r, "max_baf") - 1) for r in res)
         peaks = [num(r, "max_baf") for r in res]
         thinner = all(a > b for a, b in zip(peaks, peaks[1:]))
+        th = np.array([m[0]["thickness"] for m in members])
+        excess = np.array(peaks) - 1.0
+        ok = np.isfinite(excess) & (excess > 0)
+        n_fit = f"{np.polyfit(np.log(th[ok]), np.log(excess[ok]), 1)[0]:.2f}" if ok.sum() >= 2 else "–"
         full = [f"{m[0]['thickness'] * 1e6:g} µm" for m, r in zip(members, res) if num(r, "max_ccf") >= 0.99]
+        fall = num(res[0], "final_ccf") / num(res[0], "max_ccf")
         yes = lambda v: "yes" if v else "no"
         lines.append(f"| {wrinkles} wrinkles, aspectR {aspect * 1e3:g} mm, {tissue} | {yes(low)} | {yes(back)} | "
-                     f"{yes(thinner)} ({', '.join(f'{v:.4f}' for v in peaks)}) | {', '.join(full) or 'none'} |")
+                     f"{yes(thinner)} ({', '.join(f'{v:.4f}' for v in peaks)}) | {n_fit} | "
+                     f"{', '.join(full) or 'none'} | {fall:.2f} |")
     return "\n".join(lines) + "\n"
 
 

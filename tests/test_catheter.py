@@ -67,7 +67,7 @@ def test_free_inflation_matches_cylinder_reference(wrinkled_runs):
 
 
 def test_bad_input(tmp_path):
-    for bad, match in (("wrinkles=10", "multiple of 4"), ("aspect=2e-3", "aspect"), ("thickness=-1", "thickness")):
+    for bad, match in (("wrinkles=1", "wrinkles must be >= 2"), ("aspect=2e-3", "aspect"), ("thickness=-1", "thickness")):
         with pytest.raises(ValueError, match=match):
             execute(cwl, [bad], tmp_path, progress=False)
     assert np.all(np.diff(cwl.schedule(resolve(cwl.PARAMETERS, []))) > 0)
@@ -118,3 +118,15 @@ def test_compliant_tissue_reproduces_the_papers_baf_findings(tmp_path):
         assert s["final_baf"] - 1 < 0.5 * (s["max_baf"] - 1)
         peak[h] = s["max_baf"]
     assert peak["0.5e-6"] > peak["1.5e-6"] > 1.0
+
+
+def test_any_wrinkle_count_runs_on_the_half_wrinkle_sector(tmp_path):
+    """6 wrinkles (not a multiple of 4: the former quarter model refused it): the
+    rigid lumen gives the same kind of result, CCF and BAF for the whole circumference."""
+    s = execute(cwl, QUICK + ["wrinkles=6", "n_theta=48"], tmp_path, progress=False)
+    rows = _rows(tmp_path / "observables.csv")
+    assert s["status"] == "ok" and s["max_baf"] > 1.0 and 0.0 < s["max_ccf"] <= 1.0
+    p = resolve(cwl.PARAMETERS, ["wrinkles=6"])
+    assert cwl.copies(p) == 12 and cwl.sector_elements(p) == 96 // 3  # 30° of the 90° density
+    whole = rows[-1]["perimeter_m"]
+    assert whole == pytest.approx(2 * np.pi * rows[-1]["min_contact_radius_m"] * rows[-1]["baf"], rel=1e-3)

@@ -71,8 +71,8 @@ def test_bad_grids_fail_before_any_run(tmp_path):
         with pytest.raises(ValueError, match=match):
             sweep("catheter_wrinkled_lumen", bad, tmp_path, progress=False) if bad != ["thickness"] \
                 else parse_grid(bad)
-    table = sweep("catheter_wrinkled_lumen", ["wrinkles=10"], tmp_path, QUICK, progress=False)
-    assert table[0]["status"] == "failed" and "multiple of 4" in table[0]["error"]
+    table = sweep("catheter_wrinkled_lumen", ["wrinkles=1"], tmp_path, QUICK, progress=False)
+    assert table[0]["status"] == "failed" and "wrinkles must be >= 2" in table[0]["error"]
 
 
 def test_respelled_and_narrower_grids_reuse_runs_and_keep_rows(tmp_path):
