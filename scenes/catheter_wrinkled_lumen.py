@@ -97,6 +97,7 @@ from warpballoon.plots import plot_curves, render_cross_sections
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.reference.hgo import URETHRA_WALLS, bilayer_tube_pressure, ring_pressure
 from warpballoon.scene import Param, script_main
+from warpballoon.sensing import StrainSensors, contact_measures, lumped_estimates, nodal_gaps
 from warpballoon.setups import tube_mesh, tube_model
 from warpballoon.solvers.loadstep import continuation
 
@@ -282,35 +283,6 @@ def wall_law(p: dict, samples: int = 4001, max_stretch: float = 5.0) -> WallLaw:
     return WallLaw(delta[1], law(wall, 1.0 + delta / p["mean_radius"]))
 
 
-def nodal_gaps(model: Model, contact, x: np.ndarray) -> np.ndarray:
-    """Signed gap (m) of every mesh node to the lumen; inf for nodes that are not contact nodes."""
-    gap = np.full(model.n_nodes, np.inf)
-    if isinstance(contact, ContactTerm):
-        gap[contact.nodes_np] = contact.gaps(x)[0]
-    else:
-        gap[contact.slaves] = contact.gaps(x)
-    return gap
-
-
-def measure(model: Model, state, ring: np.ndarray, nodal_gap: np.ndarray, n_copies: float) -> dict:
-    """CCF, BAF and the quantities they are made of, for the whole circumference
-    (``n_copies`` modelled segments); the balloon is the model's first body."""
-    x = state.x
-    balloon = model.body()
-    balloon_area = n_copies * obs.membrane_area(model, state)
-    contact_area = n_copies * obs.level_set_area(x, balloon.mesh.triangles, -nodal_gap[balloon.nodes])
-    perimeter = n_copies * obs.cross_section_perimeter(x, ring)
-    touching = ring[nodal_gap[ring] < 0.0]
-    r_min = float(np.linalg.norm(x[touching, :2], axis=1).min()) if len(touching) else None
-    ideal = obs.ideal_perimeter(r_min, int(round(n_copies)) * (len(ring) - 1)) if r_min else None
-    return {"pressure_Pa": state.pressure, "ccf": obs.conformal_contact_factor(contact_area, balloon_area),
-            "baf": obs.balloon_adaption_factor(perimeter, ideal), "contact_area_m2": contact_area,
-            "balloon_area_m2": balloon_area, "perimeter_m": perimeter,
-            "ideal_perimeter_m": ideal, "min_contact_radius_m": r_min,
-            "max_principal_strain": obs.max_principal_strain(model, state),
-            "max_penetration_m": float(max(0.0, -nodal_gap.min()))}
-
-
 def start_guess(model: Model, mat, p: dict, first_pressure: float, limit: float = np.inf, state=None):
     """The undeformed state (or ``state``) with the balloon's nodes moved out radially to
     the free cylinder's stretch at the first pressure (at most by ``limit``, m): a
@@ -324,91 +296,20 @@ def start_guess(model: Model, mat, p: dict, first_pressure: float, limit: float 
     return st
 
 
-class Sensors:
-    """Virtual strain sensors on the balloon's mid cross-section (seed 001 Fig. 11): the
-    perimeter sensor, and small arc segments centred at ``angles`` (deg) of ``width`` (deg)
-    that report their strain and whether they touch the lumen."""
+def true_wall_modulus(p: dict, law: WallLaw | None):
+    """The run's true lumped tissue modulus at the innermost contact radius (Pa; inf for a
+    rigid lumen): the lumped wall's secant q/(δ/meanR); None for continuum tissue, which has
+    no single wall law."""
+    if p["tissue"] == "continuum":
+        return None
 
-    def __init__(self, x0: np.ndarray, ring: np.ndarray, angles, width: float, sector_deg: float | None = None):
-        theta = np.degrees(np.arctan2(x0[ring, 1], x0[ring, 0]))
-        order = np.argsort(theta, kind="stable")
-        self.ring, self.theta = ring[order], theta[order]
-        mid = 0.5 * (self.theta[1:] + self.theta[:-1])
+    def modulus(r_min: float) -> float:
+        give = r_min - (p["mean_radius"] - p["aspect"])
+        if law is None or give <= 0:
+            return np.inf
+        return float(law.pressure_at(give) / (give / p["mean_radius"]))
 
-        def fold(a):  # a sensor outside a symmetric sector reads as its mirror image inside it
-            if sector_deg is None:
-                return a
-            a = a % (2.0 * sector_deg)
-            return 2.0 * sector_deg - a if a > sector_deg else a
-
-        half = 0.5 * width + 1e-9
-        self.segments = {}
-        for a in angles:
-            f = fold(a)
-            seg = np.flatnonzero(np.abs(mid - f) <= half)
-            if not len(seg) and sector_deg is not None:  # narrower than an element: the nearest one
-                seg = np.array([int(np.argmin(np.abs(mid - f)))])
-            self.segments[a] = seg
-        for a, seg in self.segments.items():
-            if len(seg) == 0:
-                raise ValueError(f"sensor at {a} deg spans no element: widen sensor_width")
-        self.length0 = self._chords(x0)
-        self.perimeter0 = self.length0.sum()
-
-    def _chords(self, x):
-        p = x[self.ring][:, :2]
-        return np.linalg.norm(np.diff(p, axis=0), axis=1)
-
-    def read(self, x: np.ndarray, touching: np.ndarray) -> dict:
-        chords = self._chords(x)
-        row = {"perimeter_strain": chords.sum() / self.perimeter0 - 1.0}
-        touch = touching[self.ring]
-        for a, seg in self.segments.items():
-            row[f"sensor_{a:g}deg_strain"] = chords[seg].sum() / self.length0[seg].sum() - 1.0
-            row[f"sensor_{a:g}deg_contact"] = int(touch[seg].any() or touch[seg + 1].any())
-        return row
-
-
-def lumped_estimates(p: dict, mat, rows: list[dict], free_rows: list[dict], law: WallLaw | None) -> dict:
-    """Seed 001 Appendix 5 from the sensor readings, next to the run's true values.
-
-    E_bal (eq. 46) from the free inflation's perimeter at the same pressure; E_tiss (eq. 48,
-    P(0) = 0) from the cylinder perimeter through the innermost touching contact sensor;
-    the wrinkle depth ω0 (eq. 49, CF = 1, ν = 1/2) from the pressure rise between the first
-    touch and the maximum BAF.  True values: the lumped wall's secant modulus at the
-    innermost contact (inf for a rigid lumen, ``law`` None) and the wrinkle depth 2 aspectR.
-    """
-    r0 = balloon_radius(p)
-    peri0 = 2.0 * np.pi * r0
-    free_p = np.array([r["pressure_Pa"] for r in free_rows])
-    free_peri = np.array([r["perimeter_m"] for r in free_rows])
-    out = []
-    for r in rows[1:]:
-        strains = [r[k] for k in r if k.endswith("deg_strain") and r[k.replace("strain", "contact")]]
-        e = {"pressure_Pa": r["pressure_Pa"], "E_bal_Pa": None, "E_tiss_estimate_Pa": None, "E_tiss_true_Pa": None}
-        if len(free_p) and free_p[0] <= r["pressure_Pa"] <= free_p[-1]:
-            peri_fr = float(np.interp(r["pressure_Pa"], free_p, free_peri))
-            e["E_bal_Pa"] = r["pressure_Pa"] / ((peri_fr - peri0) / peri0)
-            if strains:
-                peri_cy = 2.0 * np.pi * r0 * (1.0 + min(strains))
-                e["E_tiss_estimate_Pa"] = r["pressure_Pa"] / ((peri_cy - peri0) / peri0) - e["E_bal_Pa"]
-        if r["min_contact_radius_m"] is not None and p["tissue"] != "continuum":
-            give = r["min_contact_radius_m"] - (p["mean_radius"] - p["aspect"])
-            if law is None or give <= 0:
-                e["E_tiss_true_Pa"] = np.inf
-            else:
-                q = law.pressure_at(give)
-                e["E_tiss_true_Pa"] = float(q / (give / p["mean_radius"]))
-        out.append(e)
-    touched = [r for r in rows[1:] if r["baf"] is not None]
-    depth = None
-    if touched:
-        i_max = int(np.argmax([r["baf"] for r in touched]))
-        dp = touched[i_max]["pressure_Pa"] - touched[0]["pressure_Pa"]
-        span = 2.0 * np.pi * r0 / p["wrinkles"]
-        e0 = 3.0 * mat.shear_modulus
-        depth = dp * span**4 * (1 - 0.25) / (2.0 * e0 * p["thickness"] ** 3)
-    return {"table": out, "wrinkle_depth_estimate_m": depth, "wrinkle_depth_true_m": 2.0 * p["aspect"]}
+    return modulus
 
 
 def run_free(p: dict, mat, free: Model, loads: np.ndarray, out: Path, progress: bool) -> list[dict]:
@@ -472,15 +373,15 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     tissue_vtu = VTUSeries(out / "vtu_tissue", lumen.quads, "quad") if p["vtu"] and continuum else None
     rows, sections = [], {}
     render_at = sorted(p["render_at"])
-    sensors = Sensors(model.mesh.vertices, ring, p["sensor_angles"], p["sensor_width"],
-                      np.degrees(solid.sector_angle(p["wrinkles"])))
+    sensors = StrainSensors(model.mesh.vertices, ring, p["sensor_angles"], p["sensor_width"],
+                            np.degrees(solid.sector_angle(p["wrinkles"])))
     sensor_writer = ObservablesCSV(out / "sensors.csv")
     bar = tqdm(total=len(loads) + 1, desc=f"{NAME} lumen", disable=not progress, leave=False)
 
     def on_step(k, s):
         gap = nodal_gaps(model, contact, s.x)
         extra = tissue_measures(model, s.x, x_pre, n_copies) if continuum else {}
-        row = {"step": k, **measure(model, s, ring, gap, n_copies), **extra, "allowed_penetration_m": allowed,
+        row = {"step": k, **contact_measures(model, s, ring, gap, n_copies), **extra, "allowed_penetration_m": allowed,
                "iterations": s.iterations, "fire_fallbacks": s.extra.get("fire_fallbacks", 0),
                "predictor_discarded": s.extra.get("predictor_discarded", 0)}
         reading = sensors.read(s.x, gap < 0.0)
@@ -530,11 +431,11 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     if continuum:
         plot_dense_stress(out / "fig7d_dense_stress.png", p, rows, direct)
     if free_rows:
-        est = lumped_estimates(p, mat, rows, free_rows, None if continuum else contact.wall)
+        est = lumped_estimates(rows, free_rows, balloon_radius(p), p["thickness"], p["wrinkles"], mat.shear_modulus,
+                               true_wall_modulus(p, None if continuum else contact.wall))
         write_table(out / "lumped_estimates.csv", {k: [np.nan if e[k] is None else e[k] for e in est["table"]]
                                                    for k in est["table"][0]})
-        summary.update(wrinkle_depth_estimate_m=est["wrinkle_depth_estimate_m"],
-                       wrinkle_depth_true_m=est["wrinkle_depth_true_m"])
+        summary.update(wrinkle_depth_estimate_m=est["wrinkle_depth_estimate_m"], wrinkle_depth_true_m=2.0 * p["aspect"])
     summary["report"] = [
         f"max BAF {summary['max_baf']:.4f} at {summary['pressure_at_max_baf_Pa']:.0f} Pa, "
         f"max CCF {summary['max_ccf']:.3f} at {summary['pressure_at_max_ccf_Pa']:.0f} Pa, "
@@ -773,7 +674,12 @@ def compare_tissues(out: Path, runs: list) -> None:
     if sets:
         plot_panels(out / "fig9_tissue_sets.png", sets, "inflation pressure [kPa]", "BAF, CCF [-]",
                     "Sample 1 against the average tissue parameters (seed 001 Fig. 9)")
-        write_table(out / "fig9_relative_differences.csv", {k: [d[k] for d in diffs] for k in diffs[0]})
+        import csv
+
+        with open(out / "fig9_relative_differences.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(diffs[0]))
+            w.writeheader()
+            w.writerows(diffs)
 
 
 def findings(groups: dict) -> str:
@@ -787,7 +693,8 @@ def findings(groups: dict) -> str:
              "| fitted n, max BAF − 1 ∝ BThⁿ | full contact (max CCF ≥ 0.99) | thinnest: final CCF / max CCF |",
              "|---|---|---|---|---|---|---|"]
     for (wrinkles, aspect, tissue), members in sorted(groups.items()):
-        members = sorted(members, key=lambda m: m[0]["thickness"])
+        # one run per thickness (a grid over tissue_set repeats the rigid lumen, which ignores it)
+        members = list({m[0]["thickness"]: m for m in sorted(members, key=lambda m: m[0]["thickness"])}.values())
         res = [m[2] for m in members]
         num = lambda r, k: float(r[k]) if r.get(k) not in (None, "") else np.nan
         low = all(num(r, "pressure_at_max_baf_Pa") < 2000 for r in res)

@@ -322,6 +322,10 @@ class ContactTerm(Term):
         collider posed at ``load``."""
         return self.collider.query(x[self.nodes_np], load)
 
+    def node_gaps(self, x: np.ndarray, load: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(contact nodes, their signed gaps (m)) at positions x."""
+        return self.nodes_np, self.gaps(x, load)[0]
+
     def nodal_forces(self, x: np.ndarray, control, history: ContactHistory) -> np.ndarray:
         """Force (N) the collider exerts on each contact node, normal and friction, (m, 3)."""
         xw = wp.array(x, dtype=wp.vec3d, device=self.device)

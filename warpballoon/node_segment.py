@@ -90,6 +90,10 @@ class SegmentContactTerm(Term):
     def gaps(self, x: np.ndarray) -> np.ndarray:
         return self.pairs(x)[1]
 
+    def node_gaps(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(slave nodes, their signed gaps (m)) at positions x."""
+        return self.slaves, self.gaps(x)
+
     def _kinematics(self, x: np.ndarray, active: np.ndarray, seg: np.ndarray, kind: np.ndarray, gap: np.ndarray):
         """g, ∇g (m, 6) and ∇²g (m, 6, 6) over (s, a, b) in the plane for the active slaves."""
         g, dg, hg = self._segment_kinematics(x, active, seg)

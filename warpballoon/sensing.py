@@ -1,0 +1,131 @@
+"""What a balloon catheter's sensors and the paper's measures read from a run (seed 001):
+CCF and BAF for the whole circumference, virtual strain sensors on the balloon (Fig. 11),
+and the lumped estimates of Appendix 5 from their readings.  SI units: m, m², Pa.
+
+Pure functions of a Model and a State (and of the rows they produced), like
+:mod:`warpballoon.observables`, which provides the primitives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import observables as obs
+from .model import Model, State
+
+
+def nodal_gaps(model: Model, contact, x: np.ndarray) -> np.ndarray:
+    """Signed gap (m) of every node to the lumen (``contact.node_gaps``); inf for nodes
+    that are not contact nodes."""
+    gap = np.full(model.n_nodes, np.inf)
+    nodes, values = contact.node_gaps(x)
+    gap[nodes] = values
+    return gap
+
+
+def contact_measures(model: Model, state: State, ring: np.ndarray, nodal_gap: np.ndarray, n_copies: float) -> dict:
+    """CCF (eq. 12) and BAF (eq. 13) and the quantities they are made of, for the whole
+    circumference (``n_copies`` modelled segments); the balloon is the model's first body,
+    ``ring`` the nodes of its mid cross-section.
+
+    The contact area is the sub-triangle area where the gap is negative; BAF is the
+    cross-section's perimeter over that of the circle through the innermost contact
+    point, both as polylines of the same number of chords (None before contact)."""
+    x = state.x
+    balloon = model.body()
+    balloon_area = n_copies * obs.membrane_area(model, state)
+    contact_area = n_copies * obs.level_set_area(x, balloon.mesh.triangles, -nodal_gap[balloon.nodes])
+    perimeter = n_copies * obs.cross_section_perimeter(x, ring)
+    touching = ring[nodal_gap[ring] < 0.0]
+    r_min = float(np.linalg.norm(x[touching, :2], axis=1).min()) if len(touching) else None
+    ideal = obs.ideal_perimeter(r_min, int(round(n_copies)) * (len(ring) - 1)) if r_min else None
+    return {"pressure_Pa": state.pressure, "ccf": obs.conformal_contact_factor(contact_area, balloon_area),
+            "baf": obs.balloon_adaption_factor(perimeter, ideal), "contact_area_m2": contact_area,
+            "balloon_area_m2": balloon_area, "perimeter_m": perimeter,
+            "ideal_perimeter_m": ideal, "min_contact_radius_m": r_min,
+            "max_principal_strain": obs.max_principal_strain(model, state),
+            "max_penetration_m": float(max(0.0, -nodal_gap.min()))}
+
+
+class StrainSensors:
+    """Virtual strain sensors on the balloon's mid cross-section (seed 001 Fig. 11): the
+    perimeter sensor, and small arc segments centred at ``angles`` (deg) of ``width`` (deg)
+    that report their strain and whether they touch the lumen.  On a model of the sector
+    0 ≤ θ ≤ ``sector_deg`` bounded by symmetry planes, a sensor outside it reads as its
+    mirror image inside."""
+
+    def __init__(self, x0: np.ndarray, ring: np.ndarray, angles, width: float, sector_deg: float | None = None):
+        theta = np.degrees(np.arctan2(x0[ring, 1], x0[ring, 0]))
+        order = np.argsort(theta, kind="stable")
+        self.ring, self.theta = ring[order], theta[order]
+        mid = 0.5 * (self.theta[1:] + self.theta[:-1])
+
+        def fold(a):
+            if sector_deg is None:
+                return a
+            a = a % (2.0 * sector_deg)
+            return 2.0 * sector_deg - a if a > sector_deg else a
+
+        half = 0.5 * width + 1e-9
+        self.segments = {}
+        for a in angles:
+            f = fold(a)
+            seg = np.flatnonzero(np.abs(mid - f) <= half)
+            if not len(seg) and sector_deg is not None:  # narrower than an element: the nearest one
+                seg = np.array([int(np.argmin(np.abs(mid - f)))])
+            if len(seg) == 0:
+                raise ValueError(f"sensor at {a} deg spans no element: widen sensor_width")
+            self.segments[a] = seg
+        self.length0 = self._chords(x0)
+        self.perimeter0 = self.length0.sum()
+
+    def _chords(self, x):
+        p = x[self.ring][:, :2]
+        return np.linalg.norm(np.diff(p, axis=0), axis=1)
+
+    def read(self, x: np.ndarray, touching: np.ndarray) -> dict:
+        chords = self._chords(x)
+        row = {"perimeter_strain": chords.sum() / self.perimeter0 - 1.0}
+        touch = touching[self.ring]
+        for a, seg in self.segments.items():
+            row[f"sensor_{a:g}deg_strain"] = chords[seg].sum() / self.length0[seg].sum() - 1.0
+            row[f"sensor_{a:g}deg_contact"] = int(touch[seg].any() or touch[seg + 1].any())
+        return row
+
+
+def lumped_estimates(rows: list[dict], free_rows: list[dict], radius: float, thickness: float, wrinkles: int,
+                     shear_modulus: float, true_modulus=None) -> dict:
+    """Seed 001 Appendix 5 from the sensor readings (``rows``: per step, with the
+    :class:`StrainSensors` readings and :func:`contact_measures`), next to the true values.
+
+    E_bal (eq. 46) from the free inflation's perimeter at the same pressure; E_tiss (eq. 48,
+    P(0) = 0) from the cylinder perimeter through the innermost touching contact sensor;
+    the wrinkle depth ω0 (eq. 49, CF = 1, ν = 1/2, E0 = 3μ0) from the pressure rise
+    between the first touch and the maximum BAF.  ``radius`` is the balloon's reference
+    radius (m), ``true_modulus(min_contact_radius)`` the run's true tissue modulus (None:
+    not known).
+    """
+    peri0 = 2.0 * np.pi * radius
+    free_p = np.array([r["pressure_Pa"] for r in free_rows])
+    free_peri = np.array([r["perimeter_m"] for r in free_rows])
+    out = []
+    for r in rows[1:]:
+        strains = [r[k] for k in r if k.endswith("deg_strain") and r[k.replace("strain", "contact")]]
+        e = {"pressure_Pa": r["pressure_Pa"], "E_bal_Pa": None, "E_tiss_estimate_Pa": None, "E_tiss_true_Pa": None}
+        if len(free_p) and free_p[0] <= r["pressure_Pa"] <= free_p[-1]:
+            peri_fr = float(np.interp(r["pressure_Pa"], free_p, free_peri))
+            e["E_bal_Pa"] = r["pressure_Pa"] / ((peri_fr - peri0) / peri0)
+            if strains:
+                peri_cy = 2.0 * np.pi * radius * (1.0 + min(strains))
+                e["E_tiss_estimate_Pa"] = r["pressure_Pa"] / ((peri_cy - peri0) / peri0) - e["E_bal_Pa"]
+        if r["min_contact_radius_m"] is not None and true_modulus is not None:
+            e["E_tiss_true_Pa"] = true_modulus(r["min_contact_radius_m"])
+        out.append(e)
+    touched = [r for r in rows[1:] if r["baf"] is not None]
+    depth = None
+    if touched:
+        i_max = int(np.argmax([r["baf"] for r in touched]))
+        dp = touched[i_max]["pressure_Pa"] - touched[0]["pressure_Pa"]
+        span = 2.0 * np.pi * radius / wrinkles
+        depth = dp * span**4 * (1 - 0.25) / (2.0 * 3.0 * shear_modulus * thickness**3)
+    return {"table": out, "wrinkle_depth_estimate_m": depth}
