@@ -338,15 +338,15 @@ def run_free(p: dict, mat, free: Model, loads: np.ndarray, out: Path, progress: 
     return rows
 
 
-def tissue_measures(model: Model, x: np.ndarray, x_pre: np.ndarray, n_copies: float) -> dict:
+def tissue_measures(model: Model, x: np.ndarray, x_pre: np.ndarray, n_copies: float, st: dict) -> dict:
     """Per-step quantities of the continuum tissue (whole circumference for the perimeter;
-    stresses in the dense layer; displacement from the pre-stretched state)."""
+    stresses ``st`` (:meth:`~warpballoon.solid.TissueTerm.stresses`) in the dense layer;
+    displacement from the pre-stretched state)."""
     tissue = model.body("tissue")
     term = model.term("tissue")
     xt = x[tissue.nodes]
     lumen = xt[term.tm.lumen][:, :2]
     radii = np.linalg.norm(lumen, axis=1)
-    st = term.stresses(xt)
     dense = st["layer"] == 0
     return {"lumen_perimeter_m": n_copies * float(np.linalg.norm(np.diff(lumen, axis=0), axis=1).sum()),
             "lumen_min_radius_m": float(radii.min()), "lumen_max_radius_m": float(radii.max()),
@@ -380,7 +380,8 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
 
     def on_step(k, s):
         gap = nodal_gaps(model, contact, s.x)
-        extra = tissue_measures(model, s.x, x_pre, n_copies) if continuum else {}
+        tissue = model.term("tissue").stresses(s.x[model.body("tissue").nodes]) if continuum else None
+        extra = tissue_measures(model, s.x, x_pre, n_copies, tissue) if continuum else {}
         row = {"step": k, **contact_measures(model, s, ring, gap, n_copies), **extra, "allowed_penetration_m": allowed,
                "iterations": s.iterations, "fire_fallbacks": s.extra.get("fire_fallbacks", 0),
                "predictor_discarded": s.extra.get("predictor_discarded", 0)}
@@ -388,7 +389,6 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         sensor_writer.write({"step": k, "pressure_Pa": s.pressure, **reading})
         rec.step(row, s)
         rows.append({**row, **reading})
-        tissue = model.term("tissue").stresses(s.x[model.body("tissue").nodes]) if continuum else None
         if tissue_vtu is not None:
             xt = s.x[model.body("tissue").nodes]
             tissue_vtu.write(float(k), xt, {"displacement_from_prestretch_m": xt - x_pre},
@@ -465,7 +465,7 @@ def run_direct(p: dict, loads: np.ndarray, deflection: float, out: Path) -> list
     writer = ObservablesCSV(out / "direct_pressurisation.csv")
 
     def on_step(k, s):
-        m = tissue_measures(model, s.x, x_pre, copies(p))
+        m = tissue_measures(model, s.x, x_pre, copies(p), model.term("tissue").stresses(s.x))
         row = {"pressure_Pa": s.pressure, **m, "iterations": s.iterations}
         writer.write(row)
         rows.append(row)

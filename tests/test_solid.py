@@ -241,3 +241,19 @@ def test_first_contact_step_converges_in_a_quarter_round_lumen():
     guess = cwl.start_guess(model, mat, p, 10.0, limit=0.5 * p["distance"], state=first)
     st, ok = newton_solve(model, guess, Control(pressure=10.0), tol=vessel.TISSUE_TOL)
     assert ok and (contact.gaps(st.x) < 0).any()
+
+
+def test_fibre_frame_follows_the_lumen():
+    """The Laplace potential between the symmetry planes: hoop direction for a round lumen;
+    along the wrinkled lumen for the elements that touch it."""
+    tm = solid.tissue_sector(1.111e-3, 0.0, 12, 0.25e-3, 4.352e-3, 16, 4, 12)
+    centre = tm.mesh.vertices[tm.quads].mean(axis=1)[:, :2]
+    hoop = np.stack([-centre[:, 1], centre[:, 0]], -1) / np.linalg.norm(centre, axis=1)[:, None]
+    assert np.degrees(np.arccos(np.clip(np.abs(np.sum(tm.fibre * hoop, axis=1)), 0, 1))).max() < 1.0
+    tm = solid.tissue_sector(1.111e-3, 0.1e-3, 12, 0.25e-3, 4.352e-3, 16, 4, 12)
+    first_row = np.arange(16)                                    # quads on the lumen
+    lumen = tm.mesh.vertices[tm.lumen][:, :2]
+    tangent = np.diff(lumen, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    along = np.abs(np.sum(tm.fibre[first_row] * tangent, axis=1))
+    assert along.min() > np.cos(np.radians(10.0))

@@ -110,14 +110,15 @@ class SegmentContactTerm(Term):
             hg[vert] = 0.0
             g[vert] = sign * r
             m = sign[:, None, None] * (np.eye(2)[None] - np.einsum("ei,ej->eij", u, u)) / r[:, None, None]
-            for e, c in enumerate(col):
-                k = vert[e]
-                dg[k, 0:2] = sign[e] * u[e]
-                dg[k, c:c + 2] = -sign[e] * u[e]
-                hg[k, 0:2, 0:2] = m[e]
-                hg[k, c:c + 2, c:c + 2] = m[e]
-                hg[k, 0:2, c:c + 2] = -m[e]
-                hg[k, c:c + 2, 0:2] = -m[e]
+            dg[vert, 0:2] = sign[:, None] * u
+            hg[vert, 0:2, 0:2] = m
+            for c in (2, 4):
+                sel = col == c
+                k, ms = vert[sel], m[sel]
+                dg[k, c:c + 2] = -sign[sel, None] * u[sel]
+                hg[k, c:c + 2, c:c + 2] = ms
+                hg[k, 0:2, c:c + 2] = -ms
+                hg[k, c:c + 2, 0:2] = -ms
         return g, dg, hg
 
     def _segment_kinematics(self, x: np.ndarray, active: np.ndarray, seg: np.ndarray):

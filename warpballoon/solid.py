@@ -27,6 +27,7 @@ at 15 kPa.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,7 +63,8 @@ class TissueMesh:
     ``mesh`` holds the nodes (z = 0) and triangles, with node sets ``lumen`` (ordered from
     θ = 0 to the sector angle), ``outer``, ``symmetry_0`` (θ = 0), ``symmetry_1``;
     ``quads`` (q, 4) are counter-clockwise node quadruples and ``quad_triangles`` (q, 2)
-    the two triangles of each; ``layer`` is 0 (dense) or 1 (loose) per quadrilateral.
+    the two triangles of each; ``layer`` is 0 (dense) or 1 (loose) per quadrilateral and
+    ``fibre`` its unit in-plane fibre-frame direction e_t (:func:`fibre_directions`).
     """
 
     mesh: Mesh
@@ -70,6 +72,7 @@ class TissueMesh:
     quad_triangles: np.ndarray
     layer: np.ndarray
     angle: float
+    fibre: np.ndarray | None = None
 
     @property
     def lumen(self) -> np.ndarray:
@@ -116,7 +119,9 @@ def tissue_sector(mean_radius: float, aspect: float, wrinkles: int, dense_thickn
             "symmetry_0": node(np.arange(n_rad + 1), 0), "symmetry_1": node(np.arange(n_rad + 1), n_theta),
             "tip": np.array([n_theta]), "valley": np.array([0])}
     mesh = Mesh(x, np.array(tris), sets)
-    return TissueMesh(mesh, np.array(quads), np.array(qtri), np.array(layer), phi)
+    tm = TissueMesh(mesh, np.array(quads), np.array(qtri), np.array(layer), phi)
+    per_triangle = fibre_directions(tm)[tm.quad_triangles].sum(axis=1)      # both triangles of a quad
+    return dataclasses.replace(tm, fibre=per_triangle / np.linalg.norm(per_triangle, axis=1, keepdims=True))
 
 
 def _growth(h0: float, span: float, n: int) -> float:
@@ -130,7 +135,8 @@ def _growth(h0: float, span: float, n: int) -> float:
 
 
 def fibre_directions(tm: TissueMesh) -> np.ndarray:
-    """Unit in-plane fibre-frame direction e_t per triangle (the reference, ex-vivo frame).
+    """Unit in-plane fibre-frame direction e_t per triangle of ``tm.mesh`` (the reference,
+    ex-vivo frame).
 
     Seed 001's diffusion method: in each layer, the Laplace potential −Δu = 0 with u = 0
     on the symmetry plane θ = 0 and u = 1 on the other (natural conditions on the lumen,
@@ -333,9 +339,7 @@ class TissueTerm(Term):
         if np.any(self.weight <= 0):
             raise ValueError("tissue quadrilaterals must be counter-clockwise and not degenerate")
         self.area0 = self.weight.sum(axis=1)
-        tri_dir = fibre_directions(tm)[tm.quad_triangles]          # (q, 2, 2): both triangles
-        fib = tri_dir.sum(axis=1)
-        self.fibre_np = fib / np.linalg.norm(fib, axis=1, keepdims=True)
+        self.fibre_np = tm.fibre
         layers = (wall.dense, wall.loose)
         self.mat_np = np.array([[layers[k].c, layers[k].k1, layers[k].k2] for k in tm.layer])
         beta = wall.dense.beta
