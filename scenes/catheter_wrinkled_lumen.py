@@ -42,7 +42,8 @@ potential between the symmetry planes.  The modelled sector is half a wrinkle (v
 The tissue is first pre-stretched from the ex-vivo mesh with both surfaces free (the lumen
 shrinks: :func:`warpballoon.reference.hgo.prestretched_lumen_radius` for a round one), then
 the balloon is placed ``distance`` inside the innermost pre-stretched lumen point and
-inflated (Newton with cutbacks, no FIRE fallback: the tissue keeps the tangent regular)
+inflated (Newton with cutbacks; a short FIRE relaxation, at most 2000 iterations, gets a
+step past a contact node that chatters between two segments of the polyline)
 in frictionless node-to-segment penalty contact (:mod:`warpballoon.node_segment`,
 largest penetration ``penetration`` × the balloon's element size at ``max_pressure``),
 one Newton system over both bodies (:mod:`warpballoon.vessel`).  Per step the CSV adds
@@ -406,7 +407,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         first = vessel.start(model, x_pre) if continuum else model.initial_state()
         on_step(0, first)
         guess = start_guess(model, mat, p, loads[0], limit=0.5 * p["distance"], state=first)
-        continuation(model, guess, "pressure", loads, relax_iter=0 if continuum else 20000,
+        continuation(model, guess, "pressure", loads, relax_iter=2000 if continuum else 20000,
                      on_step=lambda k, s: on_step(k + 1, s),
                      record=solver_record, tol=vessel.TISSUE_TOL if continuum else None)
     finally:

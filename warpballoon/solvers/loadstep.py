@@ -24,6 +24,7 @@ from .fire import fire_solve
 from .newton import NewtonStats, newton_solve
 
 SOLVERS = {"newton": newton_solve, "fire": fire_solve}
+STALL_VOLUME_CHANGE = 1e-3  # a failed pressure increment predicted to change the volume less is a stall
 
 
 class StepFailed(RuntimeError):
@@ -278,6 +279,17 @@ def _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, tot
                 continue
             cutbacks += 1
             if cutbacks > max_cutbacks:
+                slope = current.extra.get("dvolume_dpressure")
+                predicted = None if slope is None else slope * (load - current.load) / max(abs(current.volume), 1e-300)
+                if control == "pressure" and load > current.load and predicted is not None \
+                        and 0.0 < predicted < STALL_VOLUME_CHANGE:
+                    # far from a pressure maximum the tangent predicts a tiny volume change
+                    # over the failed increment: the solve stalled (non-smooth contact …)
+                    raise StepFailed(
+                        f"step {k}: Newton stalled at pressure {load:.6g} Pa (last converged "
+                        f"{current.load:.6g} Pa; residual {new.residual:.3g} after {max_cutbacks} cutbacks) "
+                        f"although the tangent predicts a volume change of only {predicted:.2g} of the volume "
+                        "over the step: not a pressure maximum")
                 if control == "pressure" and load > current.load:
                     raise ValueError(
                         f"step {k}: no equilibrium found at pressure {load:.6g} Pa (last converged "
