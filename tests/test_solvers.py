@@ -283,3 +283,14 @@ def test_volume_cutbacks_from_the_initial_state_never_deflate(monkeypatch):
     states = continuation(model, st, "volume", [1.6 * st.volume, 2.0 * st.volume])
     assert min(tried) > st.volume and states[0].extra["cutbacks"] == 1
     assert states[-1].volume == pytest.approx(2.0 * st.volume, rel=1e-7)
+
+
+def test_a_stalled_step_far_from_any_maximum_is_not_called_a_pressure_maximum():
+    """A neo-Hookean sphere at a third of its limit pressure, asked for a residual no solve
+    can reach: the failure is a stall (StepFailed), not "past the pressure maximum"."""
+    model = sphere_model(0.05, 3e-4, NeoHookean(0.2e6), 4)
+    st = model.initial_state()
+    st.x *= 1.05
+    states = continuation(model, st, "pressure", [500.0, 1000.0])
+    with pytest.raises(loadstep.StepFailed, match="stalled.*not a pressure maximum"):
+        continuation(model, states[-1], "pressure", [1001.0], tol=1e-30, max_cutbacks=2)
