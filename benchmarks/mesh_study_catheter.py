@@ -2,7 +2,8 @@
 
 Three resolutions, each twice as fine as the last in every direction (balloon and tissue
 elements around the sector, elements across the dense and the loose layer): max BAF, max
-CCF and the dense layer's largest σ1 over the 0–15 kPa sequence (0.5 µm, 12 wrinkles,
+CCF, the dense layer's largest element σ1 and its largest through-thickness mean σ1 over
+the 0–15 kPa sequence (0.5 µm, 12 wrinkles,
 average tissue), the observed order of convergence p = log2(|f1 − f2| / |f2 − f3|), and
 each level's difference from the Richardson estimate f3 + (f3 − f2)/(2^p − 1).  The cost
 is given as the ratio of each run's wall time to the coarsest run's, measured in the
@@ -24,7 +25,7 @@ import numpy as np
 from warpballoon.cli import load_scene
 from warpballoon.scene import execute
 
-QUANTITIES = ("max_baf", "max_ccf", "max_tissue_principal_stress_Pa")
+QUANTITIES = ("max_baf", "max_ccf", "max_tissue_principal_stress_Pa", "max_tissue_mean_principal_stress_Pa")
 
 
 def main(argv=None):

@@ -47,8 +47,10 @@ step past a contact node that chatters between two segments of the polyline)
 in frictionless node-to-segment penalty contact (:mod:`warpballoon.node_segment`,
 largest penetration ``penetration`` × the balloon's element size at ``max_pressure``),
 one Newton system over both bodies (:mod:`warpballoon.vessel`).  Per step the CSV adds
-the lumen perimeter and radii, the dense layer's largest σ1 and von Mises stress, the
-largest fibre stress, the tissue's largest displacement from the pre-stretched state, the
+the lumen perimeter and radii, the dense layer's largest σ1 and von Mises stress (element
+values: the largest σ1 is a surface value of the folds' bending and grows under mesh
+refinement, 43 → 57 → 73 kPa at 15 kPa for 2/4/8 elements across the layer) and its largest
+through-thickness mean σ1 (which converges: 25.6 → 25.1 kPa), the largest fibre stress, the tissue's largest displacement from the pre-stretched state, the
 tip's radial deflection and the largest |J̄ − 1|; ``direct_pressurisation.csv`` the same
 tissue with the pressure on its lumen and no balloon, for Fig. 7d
 (``fig7d_dense_stress.png``); with ``vtu`` the tissue's own series ``vtu_tissue/`` (σ1,
@@ -353,6 +355,10 @@ def tissue_measures(model: Model, x: np.ndarray, x_pre: np.ndarray, n_copies: fl
             "lumen_min_radius_m": float(radii.min()), "lumen_max_radius_m": float(radii.max()),
             "tissue_max_principal_stress_Pa": float(st["sigma1"][dense].max()),
             "tissue_max_von_mises_Pa": float(st["von_mises"][dense].max()),
+            # the dense layer's σ1 averaged across its thickness (element rows), largest around the sector:
+            # unlike the element maximum (a surface value of the folds' bending), it converges under refinement
+            "tissue_mean_principal_stress_Pa": float(st["sigma1"][dense].reshape(-1, len(term.tm.lumen) - 1)
+                                                     .mean(axis=0).max()),
             "fibre_stress_max_Pa": float(st["fibre_stress"].max()),
             "tissue_max_displacement_m": float(np.linalg.norm(xt - x_pre, axis=1).max()),
             "tip_radial_deflection_m": float(radii[-1] - np.linalg.norm(x_pre[term.tm.lumen[-1], :2])),
@@ -427,7 +433,9 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
                         "lumen_prestretched_max_radius_m": float(radii.max()),
                         "unknowns": int(model.bc.reduced_basis().shape[1]),
                         "max_tissue_J_error": float(max(r["tissue_max_J_error"] for r in rows)),
-                        "max_tissue_principal_stress_Pa": float(max(r["tissue_max_principal_stress_Pa"] for r in rows))})
+                        "max_tissue_principal_stress_Pa": float(max(r["tissue_max_principal_stress_Pa"] for r in rows)),
+                        "max_tissue_mean_principal_stress_Pa":
+                            float(max(r["tissue_mean_principal_stress_Pa"] for r in rows))})
     _figures(out, p, rows, free_rows, sections, model, lumen, maxima)
     if continuum:
         plot_dense_stress(out / "fig7d_dense_stress.png", p, rows, direct)
