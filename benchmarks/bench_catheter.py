@@ -6,7 +6,7 @@ runs' own wall times): the JSON gives the sweep's speed-up over it with 2 worker
 to the wall time, steps and iterations of every run.  The paper's COMSOL runs took 5–74 h
 per inflation sequence on 24 cores.  ``--tissue continuum`` runs the two-body model (the
 HGO bilayer solid): the single run also reports its unknowns and Newton's time split
-(forces with contact, Hessian assembly, factorization, solves).  Prints JSON; ``--out FILE`` also writes it.
+(forces and Hessian assembly, of which the two-body contact, factorization, solves).  Prints JSON; ``--out FILE`` also writes it.
 
     python benchmarks/bench_catheter.py [--quick] [--tissue rigid|compliant|continuum] [--out bench_catheter.json]
 """
@@ -44,7 +44,8 @@ def main(argv=None):
                                 "iterations": s["iterations"], "lumen_time_s": s["wall_time_lumen_s"],
                                 "free_inflation_time_s": s["wall_time_free_s"], "max_baf": s["max_baf"],
                                 "unknowns": s["solver"].get("unknowns"), "fire_fallbacks": s["solver"].get("fire_fallbacks"),
-                                "newton_time_split_s": s["solver"].get("newton")}
+                                "newton_time_split_s": s["solver"].get("newton"),
+                                "contact_s_within_forces_and_hessian": s.get("contact_time_s")}
         t = time.perf_counter()
         table = sweep("catheter_wrinkled_lumen", [f"thickness={thick}", f"wrinkles={lumens}"], Path(tmp) / "sweep",
                       base, workers=2, progress=False)

@@ -432,6 +432,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         summary.update({"lumen_prestretched_radius_m": float(radii.min()),
                         "lumen_prestretched_max_radius_m": float(radii.max()),
                         "unknowns": int(model.bc.reduced_basis().shape[1]),
+                        "contact_time_s": contact.time_s,
                         "max_tissue_J_error": float(max(r["tissue_max_J_error"] for r in rows)),
                         "max_tissue_principal_stress_Pa": float(max(r["tissue_max_principal_stress_Pa"] for r in rows)),
                         "max_tissue_mean_principal_stress_Pa":

@@ -257,3 +257,28 @@ def test_fibre_frame_follows_the_lumen():
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     along = np.abs(np.sum(tm.fibre[first_row] * tangent, axis=1))
     assert along.min() > np.cos(np.radians(10.0))
+
+
+def test_a_failed_two_body_solve_keeps_its_steps_and_says_why(tmp_path, monkeypatch):
+    import warpballoon.scenes.catheter_wrinkled_lumen as cwl
+    from warpballoon.scene import execute
+    from warpballoon.solvers.loadstep import StepFailed
+
+    real = cwl.continuation
+
+    def fails_after_three(model, state, control, loads, **kw):
+        if model.pressure_floor == 0.0 or len(model.bodies) < 2:   # the free and the direct runs
+            return real(model, state, control, loads, **kw)
+        real(model, state, control, loads[:3], **kw)
+        raise StepFailed("step 3: Newton stalled (test)")
+
+    monkeypatch.setattr(cwl, "continuation", fails_after_three)
+    with pytest.raises(StepFailed):
+        execute(cwl, ["tissue=continuum", "free_inflation=false", "n_theta=48", "tissue_dense_elements=2",
+                      "tissue_loose_elements=6"], tmp_path, progress=False)
+    import json
+
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "failed" and "Newton stalled (test)" in summary["error"]
+    rows = (tmp_path / "observables.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 4                                  # header, the start and three steps

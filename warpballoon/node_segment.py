@@ -19,6 +19,8 @@ planes that bound the polyline.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import warp as wp
 
@@ -46,6 +48,7 @@ class SegmentContactTerm(Term):
         self.areas = np.asarray(areas, float)
         self.stiffness, self.cutoff, self.name = float(stiffness), float(cutoff), name
         self._start = None   # first master of each slave's Hessian window: a pattern cache, not physics
+        self.time_s = 0.0    # wall time spent in this term's forces and Hessians (for benchmarks)
 
     # ---- detection ----------------------------------------------------------------
     def pairs(self, x: np.ndarray):
@@ -168,10 +171,12 @@ class SegmentContactTerm(Term):
         return float(0.5 * np.sum(ka * g * g)), grad
 
     def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control=None, history=None) -> None:
+        t0 = time.perf_counter()
         e, grad = self.energy_gradient(x.numpy())
         wp.launch(accumulate_kernel, dim=len(f),
                   inputs=[f, wp.array(-grad, dtype=wp.vec3d, device=x.device), energy,
                           wp.array([e], dtype=f64, device=x.device)], device=x.device)
+        self.time_s += time.perf_counter() - t0
 
     def hessian_blocks(self, x: wp.array, control=None, history=None) -> tuple[np.ndarray, np.ndarray]:
         """One block per slave on (slave, a window of ``WINDOW`` consecutive masters): zero
@@ -179,6 +184,7 @@ class SegmentContactTerm(Term):
         The windows start around each slave's partner by polar angle and move only when
         the touching segment leaves them, so the sparsity pattern (and the solver's
         symbolic analysis) stays the same from one iteration to the next."""
+        t0 = time.perf_counter()
         xn = x.numpy()
         seg, gap, kind = self.pairs(xn)
         if self._start is None:
@@ -199,6 +205,7 @@ class SegmentContactTerm(Term):
             slots = np.stack([np.zeros_like(local), local, local + 1], 1)  # (slave, a, b)
             idx = (3 * slots[:, :, None] + np.arange(2)).reshape(len(active), 6)
             blocks[active[:, None, None], idx[:, :, None], idx[:, None, :]] = h2
+        self.time_s += time.perf_counter() - t0
         return blocks, nodes
 
     def _nearest_by_angle(self, x: np.ndarray) -> np.ndarray:
