@@ -102,7 +102,7 @@ from warpballoon.reference.hgo import URETHRA_WALLS, bilayer_tube_pressure, ring
 from warpballoon.scene import Param, script_main
 from warpballoon.sensing import StrainSensors, contact_measures, lumped_estimates, nodal_gaps
 from warpballoon.setups import tube_mesh, tube_model
-from warpballoon.solvers.loadstep import continuation
+from warpballoon.solvers.loadstep import StepFailed, continuation
 
 NAME = "catheter_wrinkled_lumen"
 DESCRIPTION = "PDMS balloon catheter inflated 0-15 kPa in a wrinkled lumen: CCF, BAF (seed 001)"
@@ -148,6 +148,8 @@ def check(p: dict) -> None:
         raise ValueError(f"aspect must lie in [0, mean_radius - distance), got {p['aspect']} m")
     if p["tissue"] not in ("rigid", "compliant", "continuum"):
         raise ValueError(f"tissue must be rigid, compliant or continuum, got {p['tissue']!r}")
+    if p["wrinkles"] < 0:
+        raise ValueError(f"wrinkles must be >= 0, got {p['wrinkles']}")
     if p["wrinkles"] < 2 and p["aspect"] > 0:
         raise ValueError(f"wrinkles must be >= 2 (or aspect = 0 for a round lumen), got {p['wrinkles']}")
     if p["tissue"] == "continuum":
@@ -166,6 +168,10 @@ def check(p: dict) -> None:
         for key in ("tissue_dense_elements", "tissue_loose_elements"):
             if int(p[key]) < 1:
                 raise ValueError(f"{key} must be >= 1, got {p[key]}")
+        loose = p["outer_radius"] - (p["mean_radius"] + p["dense_thickness"])
+        if loose <= p["dense_thickness"] / p["tissue_dense_elements"]:
+            raise ValueError(f"the loose layer ({loose:.3g} m from the mean dense edge to outer_radius) is thinner "
+                             f"than one dense-layer element: move outer_radius out")
     if p["tissue_set"] not in URETHRA_WALLS:
         raise ValueError(f"tissue_set must be one of {sorted(URETHRA_WALLS)}, got {p['tissue_set']!r}")
     if p["wall_law"] not in ("tube", "ring"):
@@ -241,7 +247,10 @@ def prestretched_tissue(key: tuple):
     n_s = sector_elements({"n_theta": n_theta, "wrinkles": wrinkles})
     tm = solid.tissue_sector(mean_r, aspect, wrinkles, dense, outer, n_s, nd, nl)
     st = vessel.prestretch(tm, wall, 1.0, kappa)
-    return tm, wall, vessel.lumen_radii(tm, st.x), st.x
+    radii, x = vessel.lumen_radii(tm, st.x), st.x
+    for a in (radii, x):  # shared by every run of this process: a write would corrupt the next
+        a.setflags(write=False)
+    return tm, wall, radii, x
 
 
 def build(p: dict):
@@ -259,7 +268,8 @@ def build(p: dict):
         model, contact = vessel.balloon_in_vessel(r0, p["thickness"], mat, length, sector_elements(p), tm, wall,
                                                   p["max_pressure"] / allowed, p["bulk_modulus"])
         return mat, free, model, contact, tm, allowed
-    lumen = WrinkledLumen(p["mean_radius"], p["aspect"], p["wrinkles"],
+    # with aspect 0 the count only sets the sector (a quarter below 2): the collider needs one
+    lumen = WrinkledLumen(p["mean_radius"], p["aspect"], max(p["wrinkles"], 2),
                           distance="euclidean" if p["tissue"] == "rigid" else "radial")
     angle, n_s = solid.sector_angle(p["wrinkles"]), sector_elements(p)
     sector = tube_mesh(r0, length, n_s, 1, angle)
@@ -421,13 +431,20 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         writer.close()
         sensor_writer.close()
     t_lumen = time.perf_counter() - t1
-    direct = run_direct(p, loads, max(r["tip_radial_deflection_m"] for r in rows), out) if continuum else []
+    direct, direct_error = [], None
+    if continuum:  # a secondary run: its failure is recorded, the main run's results stay
+        try:
+            direct = run_direct(p, loads, max(r["tip_radial_deflection_m"] for r in rows), out)
+        except (StepFailed, ValueError) as exc:
+            direct_error = f"{type(exc).__name__}: {exc}"
     maxima = summarize(rows, free_rows)
     summary = dict(maxima)
     summary.update({"steps": len(rows) - 1, "iterations": int(sum(r["iterations"] for r in rows[1:])),
                     "wall_time_lumen_s": t_lumen, "wall_time_free_s": t_free,
                     "balloon_radius_m": balloon_radius(p), "solver": solver_record})
     if continuum:
+        if direct_error:
+            summary["direct_pressurisation_error"] = direct_error
         radii = prestretched_tissue(_tissue_key(p))[2]
         summary.update({"lumen_prestretched_radius_m": float(radii.min()),
                         "lumen_prestretched_max_radius_m": float(radii.max()),
@@ -676,7 +693,7 @@ def compare_tissues(out: Path, runs: list) -> None:
                     a, b = (float(pair[s][2][key]) if pair[s][2].get(key) not in (None, "") else np.nan
                             for s in ("average", "sample1"))
                     row[f"{key}_average"], row[f"{key}_sample1"] = a, b
-                    row[f"{key}_relative_difference"] = (b - a) / a
+                    row[f"{key}_relative_difference"] = (b - a) / a if a else np.nan
                 diffs.append(row)
     if models:
         plot_panels(out / "fig_tissue_models.png", models, "inflation pressure [kPa]", "BAF, CCF [-]",
@@ -716,7 +733,8 @@ def findings(groups: dict) -> str:
         ok = np.isfinite(excess) & (excess > 0)
         n_fit = f"{np.polyfit(np.log(th[ok]), np.log(excess[ok]), 1)[0]:.2f}" if ok.sum() >= 2 else "–"
         full = [f"{m[0]['thickness'] * 1e6:g} µm" for m, r in zip(members, res) if num(r, "max_ccf") >= 0.99]
-        fall = num(res[0], "final_ccf") / num(res[0], "max_ccf")
+        top = num(res[0], "max_ccf")
+        fall = num(res[0], "final_ccf") / top if top else np.nan
         yes = lambda v: "yes" if v else "no"
         lines.append(f"| {wrinkles} wrinkles, aspectR {aspect * 1e3:g} mm, {tissue} | {yes(low)} | {yes(back)} | "
                      f"{yes(thinner)} ({', '.join(f'{v:.4f}' for v in peaks)}) | {n_fit} | "

@@ -282,3 +282,33 @@ def test_a_failed_two_body_solve_keeps_its_steps_and_says_why(tmp_path, monkeypa
     assert summary["status"] == "failed" and "Newton stalled (test)" in summary["error"]
     rows = (tmp_path / "observables.csv").read_text().strip().splitlines()
     assert len(rows) == 1 + 4                                  # header, the start and three steps
+
+
+def test_mesh_and_input_edge_cases_from_the_review(tmp_path):
+    """One loose element takes any grading; a loose layer thinner than a dense element and a
+    negative wrinkle count are refused with a message; a round lumen with 0 wrinkles runs to
+    the end (the wrinkle-depth estimate needs a span and is left empty)."""
+    import warpballoon.scenes.catheter_wrinkled_lumen as cwl
+    from warpballoon.scene import execute
+
+    tm = solid.tissue_sector(1.111e-3, 0.1e-3, 12, 0.25e-3, 4.352e-3, 8, 4, 1)
+    assert len(tm.quads) == 8 * 5
+    with pytest.raises(ValueError, match="thinner than one dense-layer element"):
+        solid.tissue_sector(1.111e-3, 0.0, 12, 0.25e-3, 1.111e-3 + 0.26e-3, 8, 4, 12)
+    base = {q.name: q.default for q in cwl.PARAMETERS} | {"tissue": "continuum"}
+    with pytest.raises(ValueError, match="thinner than one dense-layer element"):
+        cwl.check(base | {"aspect": 0.0, "outer_radius": 1.111e-3 + 0.26e-3})
+    with pytest.raises(ValueError, match="wrinkles must be >= 0"):
+        cwl.check(base | {"aspect": 0.0, "wrinkles": -3})
+    s = execute(cwl, ["aspect=0", "wrinkles=0", "distance=50e-6", "n_theta=32", "fine_step=4", "fine_until=200",
+                      "growth=1.5", "max_pressure=4000", "render_at=100"], tmp_path, progress=False)
+    assert s["status"] == "ok" and s["wrinkle_depth_estimate_m"] is None and s["max_ccf"] > 0.99
+
+
+def test_sweep_findings_survive_a_lumen_without_contact():
+    import warpballoon.scenes.catheter_wrinkled_lumen as cwl
+
+    prm = {"thickness": 1e-6, "wrinkles": 12, "aspect": 1e-4, "tissue": "continuum", "tissue_set": "average"}
+    row = {"max_baf": "", "pressure_at_max_baf_Pa": "", "final_baf": "", "max_ccf": "0", "final_ccf": "0"}
+    text = cwl.findings({(12, 1e-4, "continuum average"): [(prm, [], row)]})
+    assert "nan" in text.splitlines()[-1]

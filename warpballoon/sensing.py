@@ -19,7 +19,9 @@ def nodal_gaps(model: Model, contact, x: np.ndarray) -> np.ndarray:
     that are not contact nodes."""
     gap = np.full(model.n_nodes, np.inf)
     nodes, values = contact.node_gaps(x)
-    gap[nodes] = values
+    # a contact node beyond the term's reach (gap inf) reads as 1 m away: a finite level set
+    # keeps the contact area of a triangle with nodes on both sides finite
+    gap[nodes] = np.minimum(values, 1.0)
     return gap
 
 
@@ -123,7 +125,7 @@ def lumped_estimates(rows: list[dict], free_rows: list[dict], radius: float, thi
         out.append(e)
     touched = [r for r in rows[1:] if r["baf"] is not None]
     depth = None
-    if touched:
+    if touched and wrinkles >= 2:  # eq. 49 needs a wrinkle span
         i_max = int(np.argmax([r["baf"] for r in touched]))
         dp = touched[i_max]["pressure_Pa"] - touched[0]["pressure_Pa"]
         span = 2.0 * np.pi * radius / wrinkles

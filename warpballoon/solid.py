@@ -128,8 +128,11 @@ def _growth(h0: float, span: float, n: int) -> float:
     """Ratio q with h0 (qⁿ − 1)/(q − 1) = span (geometric grading from h0)."""
     from scipy.optimize import brentq
 
-    if abs(h0 * n - span) < 1e-12 * span:
+    if n == 1 or abs(h0 * n - span) < 1e-12 * span:  # one element takes any ratio
         return 1.0
+    if span <= h0:
+        raise ValueError(f"the loose layer ({span:.3g} m thick) is thinner than one dense-layer element "
+                         f"({h0:.3g} m): move the outer radius out or use fewer dense elements")
     f = lambda q: h0 * (q**n - 1.0) / (q - 1.0) - span  # noqa: E731
     return float(brentq(f, 1.0 + 1e-9, 10.0)) if h0 * n < span else float(brentq(f, 1e-3, 1.0 - 1e-9))
 
@@ -144,7 +147,8 @@ def fibre_directions(tm: TissueMesh) -> np.ndarray:
     """
     m = tm.mesh
     x, t = m.vertices[:, :2], m.triangles
-    tri_layer = np.repeat(tm.layer, 2)[np.argsort(tm.quad_triangles.ravel())]
+    tri_layer = np.empty(len(t), int)
+    tri_layer[tm.quad_triangles.ravel()] = np.repeat(tm.layer, 2)   # each quad's layer on its two triangles
     grads = np.zeros((len(t), 2))
     for lay in (0, 1):
         sel = np.flatnonzero(tri_layer == lay)
@@ -355,6 +359,7 @@ class TissueTerm(Term):
         self._mat = arr(self.mat_np, wp.vec3d)
         self._nodes = quads + first_node
         self._dummy = wp.zeros((1, 1, 1), dtype=f64, device=device)
+        self._scratch = None
 
     @property
     def reference_length(self) -> float:
@@ -372,9 +377,10 @@ class TissueTerm(Term):
     def hessian_blocks(self, x: wp.array, control=None, history=None) -> tuple[np.ndarray, np.ndarray]:
         """Closed-form 12×12 Hessian blocks per quadrilateral (Gauss points and the volume term)."""
         hess = wp.zeros((len(self._nodes), 12, 12), dtype=f64, device=self.device)
-        e = wp.zeros(1, dtype=f64, device=self.device)
-        f = wp.zeros(len(x), dtype=wp.vec3d, device=self.device)
-        self._launch(x, e, f, hess, 1)
+        if self._scratch is None or len(self._scratch[1]) != len(x):  # the kernel also writes forces: discarded
+            self._scratch = (wp.zeros(1, dtype=f64, device=self.device),
+                             wp.zeros(len(x), dtype=wp.vec3d, device=self.device))
+        self._launch(x, *self._scratch, hess, 1)
         return hess.numpy(), self._nodes
 
     # ---- post-processing (numpy) --------------------------------------------------------

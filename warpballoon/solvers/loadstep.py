@@ -280,7 +280,9 @@ def _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, tot
             cutbacks += 1
             if cutbacks > max_cutbacks:
                 slope = current.extra.get("dvolume_dpressure")
-                predicted = None if slope is None else slope * (load - current.load) / max(abs(current.volume), 1e-300)
+                # over the whole increment still to go (the last halved sub-step would bias a
+                # real pressure maximum, whose compliance grows as it nears, towards a stall)
+                predicted = None if slope is None else slope * (target - current.load) / max(abs(current.volume), 1e-300)
                 if control == "pressure" and load > current.load and predicted is not None \
                         and 0.0 < predicted < STALL_VOLUME_CHANGE:
                     # far from a pressure maximum the tangent predicts a tiny volume change
@@ -289,7 +291,7 @@ def _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, tot
                         f"step {k}: Newton stalled at pressure {load:.6g} Pa (last converged "
                         f"{current.load:.6g} Pa; residual {new.residual:.3g} after {max_cutbacks} cutbacks) "
                         f"although the tangent predicts a volume change of only {predicted:.2g} of the volume "
-                        "over the step: not a pressure maximum")
+                        f"up to {target:.6g} Pa: not a pressure maximum")
                 if control == "pressure" and load > current.load:
                     raise ValueError(
                         f"step {k}: no equilibrium found at pressure {load:.6g} Pa (last converged "
