@@ -94,7 +94,7 @@ from warpballoon import solid, vessel
 from warpballoon.colliders import WrinkledLumen
 from warpballoon.contact import ContactTerm, WallLaw
 from warpballoon.io import ObservablesCSV, RunRecorder, VTUSeries, write_table
-from warpballoon.materials import Ogden
+from warpballoon.materials import HGOLayer, Ogden, UrethraWall
 from warpballoon.model import Model
 from warpballoon.plots import plot_curves, render_cross_sections
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
@@ -107,6 +107,12 @@ from warpballoon.solvers.loadstep import StepFailed, continuation
 NAME = "catheter_wrinkled_lumen"
 DESCRIPTION = "PDMS balloon catheter inflated 0-15 kPa in a wrinkled lumen: CCF, BAF (seed 001)"
 QUARTER = 4.0
+TISSUE_CONSTANTS = ("tissue_c", "tissue_k1", "tissue_k2")
+# Newton iterations before FIRE takes over in the two-body runs: contact nodes entering and
+# leaving the lumen's segments take Newton 70–120 iterations at 50–100 Pa steps, still 3–5×
+# cheaper than the FIRE relaxation the default 60 would hand them to
+CONTINUUM_NEWTON_ITER = 150
+LOOSE_RATIO = 208.0  # dense over loose c and k1 in both Table 2 sets of seed 001
 MAX_AXIAL_STRETCH = 3.0
 PARAMETERS = [
     Param("mean_radius", 1.111e-3, "m", "mean inner lumen radius meanR"),
@@ -124,6 +130,9 @@ PARAMETERS = [
     Param("penetration", 0.01, "-", "allowed penetration as a fraction of the element size (rigid)"),
     Param("tissue", "rigid", "-", "rigid, compliant (lumped HGO wall) or continuum (HGO bilayer solid), see the notes"),
     Param("tissue_set", "average", "-", "HGO parameters: average (seed 001 Table 2 last row) or sample1"),
+    Param("tissue_c", 0.0, "Pa", "dense-layer HGO c overriding tissue_set (0: the set's; the loose layer's is c/208)"),
+    Param("tissue_k1", 0.0, "Pa", "dense-layer HGO k1 overriding tissue_set (0: the set's; the loose layer's is k1/208)"),
+    Param("tissue_k2", 0.0, "-", "HGO k2 of both layers overriding tissue_set (0: the set's)"),
     Param("axial_stretch", 1.306, "-", "continuum tissue: axial pre-stretch λz from the ex-vivo state"),
     Param("dense_thickness", 0.25e-3, "m", "continuum tissue: dense (urethral) layer thickness"),
     Param("outer_radius", 4.352e-3, "m", "continuum tissue: outer radius (ex vivo)"),
@@ -174,6 +183,11 @@ def check(p: dict) -> None:
                              f"than one dense-layer element: move outer_radius out")
     if p["tissue_set"] not in URETHRA_WALLS:
         raise ValueError(f"tissue_set must be one of {sorted(URETHRA_WALLS)}, got {p['tissue_set']!r}")
+    for key in TISSUE_CONSTANTS:
+        if not p[key] >= 0:
+            raise ValueError(f"{key} must be positive (or 0 for the tissue_set value), got {p[key]}")
+        if p[key] > 0 and p["tissue"] == "rigid":
+            raise ValueError(f"{key} sets the tissue law: use it with tissue=compliant or tissue=continuum")
     if p["wall_law"] not in ("tube", "ring"):
         raise ValueError(f"wall_law must be tube or ring, got {p['wall_law']!r}")
     if any(not 0.0 <= a <= 90.0 for a in p["sensor_angles"]) or not 0.0 < p["sensor_width"] <= 90.0:
@@ -231,19 +245,32 @@ def sector_elements(p: dict) -> int:
     return max(4, int(round(p["n_theta"] * solid.sector_angle(p["wrinkles"]) / (0.5 * np.pi))))
 
 
+def tissue_layers(p: dict) -> UrethraWall:
+    """The wall's HGO layers: ``tissue_set``'s, or the dense layer's ``tissue_c``,
+    ``tissue_k1``, ``tissue_k2`` where given (> 0) with the loose layer's c and k1 a
+    208th of the dense layer's (seed 001 Table 2) and the same k2."""
+    base = URETHRA_WALLS[p["tissue_set"]]
+    if not any(p.get(k, 0.0) > 0 for k in TISSUE_CONSTANTS):
+        return base
+    c, k1, k2 = (p[k] if p.get(k, 0.0) > 0 else getattr(base.dense, k.split("_")[1])
+                 for k in TISSUE_CONSTANTS)
+    return dataclasses.replace(base, dense=HGOLayer(c, k1, k2, base.dense.beta),
+                               loose=HGOLayer(c / LOOSE_RATIO, k1 / LOOSE_RATIO, k2, base.loose.beta))
+
+
 def _tissue_key(p: dict) -> tuple:
-    return tuple(p[k] for k in ("mean_radius", "aspect", "wrinkles", "tissue_set", "axial_stretch",
-                                "dense_thickness", "outer_radius", "n_theta", "tissue_dense_elements",
-                                "tissue_loose_elements", "bulk_modulus"))
+    return tuple(p[k] for k in ("mean_radius", "aspect", "wrinkles", "axial_stretch", "dense_thickness",
+                                "outer_radius", "n_theta", "tissue_dense_elements", "tissue_loose_elements",
+                                "bulk_modulus")) + (tissue_layers(p),)
 
 
-@lru_cache(maxsize=4)
+@lru_cache(maxsize=16)
 def prestretched_tissue(key: tuple):
     """The tissue sector mesh, the wall, and the lumen radii and node positions after the
     axial pre-stretch (both surfaces free)."""
-    mean_r, aspect, wrinkles, tset, lz, dense, outer, n_theta, nd, nl, kappa = key
-    wall = dataclasses.replace(URETHRA_WALLS[tset], inner_radius=mean_r, dense_thickness=dense,
-                               outer_radius=outer, axial_stretch=lz)
+    mean_r, aspect, wrinkles, lz, dense, outer, n_theta, nd, nl, kappa, layers = key
+    wall = dataclasses.replace(layers, inner_radius=mean_r, dense_thickness=dense, outer_radius=outer,
+                               axial_stretch=lz)
     n_s = sector_elements({"n_theta": n_theta, "wrinkles": wrinkles})
     tm = solid.tissue_sector(mean_r, aspect, wrinkles, dense, outer, n_s, nd, nl)
     st = vessel.prestretch(tm, wall, 1.0, kappa)
@@ -290,7 +317,7 @@ def build(p: dict):
 def wall_law(p: dict, samples: int = 4001, max_stretch: float = 5.0) -> WallLaw:
     """The compliant lumen: contact pressure against radial give δ of the wall, from the
     HGO bilayer's pressure–radius response at hoop stretch 1 + δ/meanR."""
-    wall = URETHRA_WALLS[p["tissue_set"]]
+    wall = tissue_layers(p)
     delta = np.linspace(0.0, (max_stretch - 1.0) * p["mean_radius"], samples)
     law = bilayer_tube_pressure if p["wall_law"] == "tube" else ring_pressure
     return WallLaw(delta[1], law(wall, 1.0 + delta / p["mean_radius"]))
@@ -424,7 +451,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         on_step(0, first)
         guess = start_guess(model, mat, p, loads[0], limit=0.5 * p["distance"], state=first)
         continuation(model, guess, "pressure", loads, relax_iter=2000 if continuum else 20000,
-                     on_step=lambda k, s: on_step(k + 1, s),
+                     max_iter=CONTINUUM_NEWTON_ITER if continuum else 60, on_step=lambda k, s: on_step(k + 1, s),
                      record=solver_record, tol=vessel.TISSUE_TOL if continuum else None)
     finally:
         bar.close()
@@ -473,6 +500,121 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         summary["report"].append(f"free inflation vs cylinder reference: largest pressure error "
                                  f"{100 * summary['free_max_pressure_error']:.3f} %")
     return summary
+
+
+# continuous parameters the sensor read-out can be differentiated in (warpballoon.identify),
+# each with its physical range (lower, upper; the upper may depend on the others)
+FIT_PARAMETERS = {
+    "tissue_c": lambda p: (0.0, np.inf), "tissue_k1": lambda p: (0.0, np.inf),
+    "tissue_k2": lambda p: (0.0, np.inf), "thickness": lambda p: (0.0, np.inf),
+    "aspect": lambda p: (0.0, min(p["dense_thickness"], p["mean_radius"] - p["distance"])),
+    "mean_radius": lambda p: (p["aspect"] + p["distance"], p["outer_radius"] - p["aspect"] - p["dense_thickness"]),
+}
+
+
+def parameter_value(p: dict, name: str) -> float:
+    """The value a run uses for ``name`` (a tissue constant left at 0 reads its set's)."""
+    if name in TISSUE_CONSTANTS and not p[name] > 0:
+        return float(getattr(tissue_layers(p).dense, name.split("_")[1]))
+    return float(p[name])
+
+
+def sensor_columns(p: dict) -> tuple[list[str], list[str]]:
+    """The strain columns and the contact columns of ``sensors.csv`` for parameters ``p``."""
+    strains = ["perimeter_strain"] + [f"sensor_{a:g}deg_strain" for a in p["sensor_angles"]]
+    return strains, [f"sensor_{a:g}deg_contact" for a in p["sensor_angles"]]
+
+
+def _sensor_reader(p: dict, model: Model):
+    ring = model.body().mesh.node_sets["end_0"]
+    sensors = StrainSensors(model.mesh.vertices, ring, p["sensor_angles"], p["sensor_width"],
+                            np.degrees(solid.sector_angle(p["wrinkles"])))
+    names = sensor_columns(p)[0]
+    no_touch = np.zeros(model.n_nodes, bool)
+    return lambda x: np.array([sensors.read(x, no_touch)[k] for k in names]), sensors
+
+
+def simulate_sensors(p: dict, pressures, fit=(), rel_step: float = 1e-4) -> dict:
+    """The continuum run's sensor strains at ``pressures`` (Pa, increasing; rows at 0 Pa
+    read the reference, 0) and their derivatives in the ``fit`` parameters
+    (:data:`FIT_PARAMETERS`) along the equilibrium path (:mod:`warpballoon.sensitivity`,
+    each parameter's explicit dependence by rebuilding the scene at θ(1 ± ``rel_step``),
+    the balloon's radius and the tissue's pre-stretch included).
+
+    Returns {"strains": (S, m), "jacobian": (S, m, k) per parameter unit, "contacts":
+    (S, c) 0/1, "columns": the strain column names}.  Raises StepFailed (or ValueError past a
+    pressure maximum) when a step does not converge."""
+    from warpballoon.sensitivity import Perturbation, path_sensitivities
+
+    if p["tissue"] != "continuum":
+        raise ValueError("sensor sensitivities are implemented for tissue=continuum")
+    pressures = np.asarray(pressures, float)
+    mat, _, model, contact, _, _ = build(p)
+    read, sensors = _sensor_reader(p, model)
+    perts = []
+    for name in fit:
+        v = parameter_value(p, name)
+        h = rel_step * abs(v)
+        models = [build({**p, name: v + s * h})[2] for s in (1.0, -1.0)]
+        perts.append(Perturbation(name, h, models[0], models[1], _sensor_reader(p, models[0])[0],
+                                  _sensor_reader(p, models[1])[0]))
+    strains = np.zeros((len(pressures), len(sensor_columns(p)[0])))
+    jac = np.zeros(strains.shape + (len(fit),))
+    contacts = np.zeros((len(pressures), len(p["sensor_angles"])))
+    loaded = np.flatnonzero(pressures > 0)
+
+    def on_step(k, s):
+        i = loaded[k]
+        strains[i] = read(s.x)
+        touch = sensors.read(s.x, nodal_gaps(model, contact, s.x) < 0.0)
+        contacts[i] = [touch[c] for c in sensor_columns(p)[1]]
+        if perts:
+            jac[i] = path_sensitivities(model, s, perts)
+
+    x_pre = prestretched_tissue(_tissue_key(p))[3]
+    guess = start_guess(model, mat, p, pressures[loaded[0]], limit=0.5 * p["distance"], state=vessel.start(model, x_pre))
+    continuation(model, guess, "pressure", pressures[loaded], relax_iter=2000, max_iter=CONTINUUM_NEWTON_ITER,
+                 on_step=on_step, tol=vessel.TISSUE_TOL)
+    return {"strains": strains, "jacobian": jac, "contacts": contacts, "columns": sensor_columns(p)[0]}
+
+
+def lumped_identification(p: dict, meas, sensors_path: Path, out: Path, record: dict) -> dict:
+    """Seed 001 Appendix 5 on the same readings, beside an identification: E_tiss (eq. 48)
+    per pressure from the touching sensors and the free inflation of the same balloon
+    (``free_inflation.csv``), and the wrinkle depth (eq. 49) when the run's
+    ``observables.csv`` (its BAF) sits beside the sensors file; written to
+    ``lumped_estimates.csv``.  Next to them: the identified dense layer's small-strain
+    Young's modulus 3·2c and wrinkle depth 2·aspect."""
+    import csv
+
+    mat, free = Ogden(p["mu"], p["alpha"]), build(p)[1]
+    loaded = meas.pressures[meas.loaded]
+    free_rows = run_free(p, mat, free, loaded, out, False)
+    baf = {}
+    try:
+        with open(sensors_path.parent / "observables.csv", newline="") as fh:
+            baf = {round(float(r["pressure_Pa"]), 6): (float(r["baf"]) if r["baf"] else None) for r in csv.DictReader(fh)}
+    except (OSError, KeyError, ValueError):
+        pass
+    rows = [{"pressure_Pa": float(pr), **dict(zip(meas.strain_columns, s)), **dict(zip(meas.contact_columns, c)),
+             "baf": baf.get(round(float(pr), 6)), "min_contact_radius_m": None}
+            for pr, s, c in zip(meas.pressures, meas.strains, meas.contacts)]
+    if meas.pressures[0] > 0:  # lumped_estimates reads from the second row on
+        rows.insert(0, {**rows[0], "pressure_Pa": 0.0})
+    est = lumped_estimates(rows, free_rows, balloon_radius(p), p["thickness"], p["wrinkles"], mat.shear_modulus)
+    table = est["table"]
+    write_table(out / "lumped_estimates.csv", {k: [np.nan if e[k] is None else e[k] for e in table] for k in table[0]
+                                               if k != "E_tiss_true_Pa"})
+    fitted = record["parameters"]
+    c = fitted["tissue_c"]["value"] if "tissue_c" in fitted else parameter_value(p, "tissue_c")
+    aspect = fitted["aspect"]["value"] if "aspect" in fitted else p["aspect"]
+    at = lambda target: min(table, key=lambda e: abs(e["pressure_Pa"] - target))  # noqa: E731
+    return {"E_tiss_estimate_Pa_at": {f"{at(t)['pressure_Pa']:g}": at(t)["E_tiss_estimate_Pa"] for t in (435.0, 1800.0)},
+            "identified_dense_young_modulus_Pa": 6.0 * c,
+            "wrinkle_depth_estimate_m": est["wrinkle_depth_estimate_m"],
+            "identified_wrinkle_depth_m": 2.0 * aspect,
+            "note": "E_tiss (eq. 48) per pressure in lumped_estimates.csv; the wrinkle depth (eq. 49) needs the "
+                    "run's BAF (observables.csv beside the sensors file)"}
 
 
 class _FarEnough(Exception):

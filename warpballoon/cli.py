@@ -101,6 +101,31 @@ def main(argv=None) -> int:
     w.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     w.add_argument("--no-progress", action="store_true")
     w.add_argument("-v", "--verbose", **quiet)
+    i = sub.add_parser("identify", help="fit scene parameters to measured sensor readings",
+                       description="Fit continuous scene parameters to a sensors.csv (Gauss-Newton / Levenberg-"
+                                   "Marquardt with exact path gradients), optionally enumerating a discrete one.",
+                       epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    i.add_argument("scene", metavar="SCENE", help="one of: " + ", ".join(scenes.SCENES))
+    i.add_argument("--sensors", required=True, metavar="FILE", help="sensors.csv as the scene writes it")
+    i.add_argument("--fit", required=True, metavar="NAME1,NAME2,...", help="continuous parameters to fit; "
+                   "their starting values are the scene's (or --set NAME=VALUE)")
+    i.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="scene parameters of the model (those the data was taken with) and the fit's start")
+    i.add_argument("--bounds", action="append", default=[], metavar="NAME=LOW:HIGH",
+                   help="bounds of a fitted parameter (default: its physical range)")
+    i.add_argument("--enumerate", default=None, metavar="NAME=V1,V2,...",
+                   help="a discrete parameter (e.g. wrinkles) to pick by fitting every candidate, on Dask")
+    i.add_argument("--noise", type=float, default=0.0, metavar="STRAIN",
+                   help="add seeded Gaussian noise of this standard deviation to the measured strains (synthetic "
+                        "studies)")
+    i.add_argument("--seed", type=int, default=0, help="seed of --noise")
+    i.add_argument("--max-runs", type=int, default=40, help="most forward runs of one fit")
+    i.add_argument("--workers", type=int, default=2, help="local single-threaded worker processes (--enumerate)")
+    i.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (--enumerate)")
+    i.add_argument("--out", required=True)
+    i.add_argument("--overwrite", action="store_true", help="replace an earlier run in --out")
+    i.add_argument("--no-progress", action="store_true")
+    i.add_argument("-v", "--verbose", **quiet)
     f = sub.add_parser("reference", help="write a reference curve as CSV")
     f.add_argument("case", help=", ".join(REFERENCES))
     f.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -122,6 +147,8 @@ def main(argv=None) -> int:
         if a.command == "sweep":
             _scene.quiet_start(a.verbose)
             return _sweep(a)
+        if a.command == "identify":
+            return _identify(a)
         table = reference_table(a.case, a.set)
         out = Path(a.out)
         if out.is_dir():
@@ -136,6 +163,27 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def _identify(a) -> int:
+    from .identify import identify
+
+    _scene.quiet_start(a.verbose)
+    if a.max_runs < 2 or a.workers < 1:
+        raise BadInput("--max-runs must be >= 2 and --workers >= 1")
+    try:
+        record = identify(load_scene(a.scene), a.sensors, a.fit, a.set, a.out, a.bounds, a.enumerate, a.noise,
+                          a.seed, a.workers, a.scheduler, a.overwrite, not a.no_progress, a.max_runs)
+    except BadInput:
+        raise
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # the run started: its folder says what happened
+        print(f"error: identification failed: {type(exc).__name__}: {exc} (see {a.out}/summary.json)",
+              file=sys.stderr)
+        return 1
+    print(f"identified.json, fit.png and fitted_sensors.csv written to {a.out}")
+    return 0 if record else 1
 
 
 def _sweep(a) -> int:

@@ -103,12 +103,13 @@ def render_surface(path: Path, points: np.ndarray, triangles: np.ndarray, cell_v
     plotter.close()
 
 
-def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title: str = "") -> None:
+def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title: str = "", columns: int = 4) -> None:
     """Side-by-side panels sharing the axes' labels.
 
     Each panel: {"title", "curves": [...], optional "hlines": [(y, label), ...]}; each curve:
-    x, y, label and optional color, linestyle, lw, alpha and ``marker_at`` ((x, y) of a point to mark
-    with a cross, e.g. where a run was flagged unstable; None for none).
+    x, y, label and optional color, linestyle, lw, alpha, marker and ``marker_at`` ((x, y) of a point
+    to mark with a cross, e.g. where a run was flagged unstable; None for none).  More than
+    ``columns`` panels wrap onto further rows.
     """
     import matplotlib
 
@@ -116,10 +117,15 @@ def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title:
     import matplotlib.pyplot as plt
 
     n = max(1, len(panels))
-    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.4), dpi=120, squeeze=False)
-    for ax, panel in zip(axes[0], panels):
+    cols, rows = min(n, columns), -(-n // columns)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.4 * rows), dpi=120, squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    for ax, panel in zip(axes.ravel(), panels):
         for c in panel.get("curves", []):
             kw = {"color": c["color"]} if c.get("color") is not None else {}
+            if c.get("marker"):
+                kw["marker"] = c["marker"]
             (line,) = ax.plot(c["x"], c["y"], linestyle=c.get("linestyle", "-"), lw=c.get("lw", 1.6),
                               alpha=c.get("alpha", 1.0), label=c["label"], **kw)
             mark = c.get("marker_at")

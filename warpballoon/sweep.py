@@ -14,6 +14,7 @@ runs each CPU kernel on one thread), or an existing cluster at ``scheduler``.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import logging
@@ -154,8 +155,11 @@ def sweep(scene_name: str, grid_specs: list[str], out, sets: list[str] | None = 
     return table
 
 
-def _run_pending(scene_name, pending, out, rows, workers, scheduler, progress, retries):
-    from dask.distributed import Client, LocalCluster, as_completed
+@contextlib.contextmanager
+def dask_client(workers: int = 2, scheduler: str | None = None, retries: int = 1):
+    """A Dask client: on a local cluster of ``workers`` single-threaded processes (closed
+    on exit), or on the existing scheduler at ``scheduler``."""
+    from dask.distributed import Client, LocalCluster
 
     import dask
 
@@ -171,6 +175,24 @@ def _run_pending(scene_name, pending, out, rows, workers, scheduler, progress, r
         client = Client(cluster)
     else:
         client = Client(scheduler)
+    try:
+        yield client
+    finally:
+        # a Ctrl-C closes the cluster under running tasks: its complaints are not news
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _run_pending(scene_name, pending, out, rows, workers, scheduler, progress, retries):
+    with dask_client(workers, scheduler, retries) as client:
+        _collect(client, scene_name, pending, out, rows, progress, retries)
+
+
+def _collect(client, scene_name, pending, out, rows, progress, retries):
+    from dask.distributed import as_completed
+
     bar = tqdm(total=len(pending), desc=f"sweep {scene_name}", disable=not progress)
     try:
         futures = {client.submit(run_point, scene_name, sets, str(out / name), key=f"{name}-{uuid.uuid4().hex}",
@@ -190,11 +212,6 @@ def _run_pending(scene_name, pending, out, rows, workers, scheduler, progress, r
     finally:
         bar.close()
         _write_table(out, rows)
-        # a Ctrl-C closes the cluster under running tasks: its complaints are not news
-        logging.getLogger("distributed").setLevel(logging.CRITICAL)
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 def _earlier_rows(out: Path, rows: dict) -> dict:

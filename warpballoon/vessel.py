@@ -61,7 +61,8 @@ def prestretch(tm: TissueMesh, wall: UrethraWall, length: float = 1.0, bulk_modu
         st = model.initial_state()
         st.x = x.copy()
         st.x[:, :2] *= np.sqrt(lz_prev / lz)
-        st, ok = newton_solve(model, st, Control(pressure=0.0), tol=tol)
+        # soft tissue (c ≪ κ) takes up to ~60 iterations in the last increment
+        st, ok = newton_solve(model, st, Control(pressure=0.0), tol=tol, max_iter=200)
         if not ok:
             raise RuntimeError(f"the tissue pre-stretch did not converge at λz = {lz:.4f} "
                                f"(residual {st.residual:.2e})")

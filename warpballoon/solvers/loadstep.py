@@ -49,11 +49,11 @@ class Stepper:
     whether FIRE had to take over (``fire_fallbacks``)."""
 
     def __init__(self, model: Model, solver: str, tol: float, relax_iter: int, linear_solver: str,
-                 max_lag: int, lag_tol: float):
+                 max_lag: int, lag_tol: float, max_iter: int = 60):
         if solver not in SOLVERS:
             raise ValueError(f"unknown solver {solver!r}; choose one of {sorted(SOLVERS)}")
         self.model, self.solver, self.tol, self.relax_iter = model, solver, tol, relax_iter
-        self.max_lag, self.lag_tol = max_lag, lag_tol
+        self.max_lag, self.lag_tol, self.max_iter = max_lag, lag_tol, max_iter
         self.linear = linalg.make_solver(linear_solver) if solver == "newton" else None
         self.stats = NewtonStats()
         self.fire_fallbacks = 0
@@ -87,7 +87,8 @@ class Stepper:
         if self.solver == "fire":
             new, ok = SOLVERS["fire"](self.model, state, control, tol=self.tol)
             return new, ok, 0
-        new, ok = SOLVERS["newton"](self.model, state, control, tol=self.tol, solver=self.linear, stats=self.stats)
+        new, ok = SOLVERS["newton"](self.model, state, control, tol=self.tol, solver=self.linear, stats=self.stats,
+                                    max_iter=self.max_iter)
         if ok or self.relax_iter <= 0 or control.mode == "gas":
             return new, ok, 0
         # Newton failed: relax with FIRE (robust where the tangent is near singular, as for
@@ -97,7 +98,7 @@ class Stepper:
         if not relaxed_ok:
             self.fire_failures += 1
         polished, ok = SOLVERS["newton"](self.model, relaxed, control, tol=self.tol, solver=self.linear,
-                                         stats=self.stats)
+                                         stats=self.stats, max_iter=self.max_iter)
         polished.iterations += new.iterations + relaxed.iterations
         return polished, ok, 1
 
@@ -188,7 +189,7 @@ def _predict(prev: list[State], load: float) -> State | None:
 
 def continuation(model: Model, state: State, control: str, loads, *, solver: str = "newton",
                  tol: float | None = None, max_cutbacks: int = 6, gas=None, max_lag: int = 8,
-                 lag_tol: float = 1e-3, relax_iter: int = 0, linear_solver: str = "auto",
+                 lag_tol: float = 1e-3, relax_iter: int = 0, linear_solver: str = "auto", max_iter: int = 60,
                  on_step: Callable[[int, State], None] | None = None, record: dict | None = None
                  ) -> list[State]:
     """Solve the schedule ``loads`` (of kind ``control``) from ``state``; ``on_step(k, state)``
@@ -197,6 +198,8 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
     ``relax_iter`` > 0 (Newton, pressure or volume control): a Newton solve that fails is
     retried from a FIRE relaxation of at most that many iterations (its iterations are
     counted, and each step records ``fire_fallbacks`` in ``state.extra``).
+
+    ``max_iter``: Newton iterations per solve before it counts as failed.
 
     ``gas`` (a charged :class:`~warpballoon.loads.GasLaw`) closes displacement control;
     without it the pressure stays at ``state.pressure``.  ``linear_solver`` names the
@@ -217,7 +220,7 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
         raise ValueError("an enclosed gas sets the pressure itself: use it with displacement control")
     tol = tol if tol is not None else (1e-8 if solver == "newton" else 1e-4)
     stepper = Stepper(model, solver, tol, relax_iter if control != "displacement" else 0,
-                      linear_solver, max_lag, lag_tol)
+                      linear_solver, max_lag, lag_tol, max_iter)
     totals = {"predictor_discarded": 0, "cutbacks": 0, "snap_through": []}
     try:
         return _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, totals)

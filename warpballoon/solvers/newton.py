@@ -43,7 +43,8 @@ def residual_norms(model: Model, x: np.ndarray, control: Control, history: dict)
     """Projected out-of-balance forces (n, 3), their largest nodal magnitude (N) and the
     total potential (J) under ``control``."""
     e, f = model.energy_forces(x, control, history)
-    return f, float(np.sqrt(np.max(np.sum(f * f, axis=1)))), e
+    with np.errstate(over="ignore", invalid="ignore"):  # a wild line-search trial reads as inf: rejected
+        return f, float(np.sqrt(np.max(np.sum(f * f, axis=1)))), e
 
 
 class NewtonStats:
@@ -101,7 +102,8 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
         stats.forces += time.perf_counter() - t0
         err = fmax / force_scale(model, x, p)
         fs = merit_scale[0] or 1.0
-        merit = float(np.sum((f / fs) ** 2)) if merit_scale[0] or fmax == 0.0 else np.inf
+        with np.errstate(over="ignore", invalid="ignore"):
+            merit = float(np.sum((f / fs) ** 2)) if merit_scale[0] or fmax == 0.0 else np.inf
         c = 0.0
         if mode != "pressure":
             if p <= 0 and mode == "gas":

@@ -1,0 +1,444 @@
+"""Reverse identification: scene parameters from a balloon's sensor readings (seed 001's
+"reverse identification of the tissue shape and stiffness based on predefined sensor
+layouts").  SI units; strains are dimensionless.
+
+The measured ``sensors.csv`` (as a scene writes it: ``pressure_Pa``, the perimeter strain,
+the arc sensors' strains and contact flags per load step) fixes the pressure schedule.
+A scene that supports identification provides ``FIT_PARAMETERS`` (name → physical range),
+``parameter_value(p, name)``, ``sensor_columns(p)`` and ``simulate_sensors(p, pressures,
+fit)`` (strains and their exact path derivatives, :mod:`warpballoon.sensitivity`).  The
+fit minimises ½‖s(θ) − s_meas‖² over the strain readings of every loaded step (the contact
+flags are reported, not fitted: they are not differentiable) by the trust-region
+reflective Gauss–Newton / Levenberg–Marquardt method of ``scipy.optimize.least_squares``
+with bounds, in the logarithms of the parameters over their starting values.  Standard errors come from
+the Gauss–Newton covariance s²(JᵀJ)⁻¹ at the optimum, with the noise level s² = SSR/(N − k)
+estimated from the residuals.  Discrete parameters (``wrinkles``) are enumerated: every
+candidate is fitted, on Dask like a sweep, and the smallest misfit wins.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .scene import BadInput
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """Sensor readings per load step: pressures (S,) Pa, strains (S, m), contacts (S, c)."""
+
+    pressures: np.ndarray
+    strains: np.ndarray
+    contacts: np.ndarray
+    strain_columns: tuple
+    contact_columns: tuple
+
+    @property
+    def loaded(self) -> np.ndarray:
+        """The rows with a pressure above 0 (the 0 Pa reference reads 0 by definition)."""
+        return self.pressures > 0
+
+
+def read_sensors(path, strain_columns, contact_columns) -> Measurement:
+    """Read and check a ``sensors.csv``: exactly the columns ``step`` (optional),
+    ``pressure_Pa``, ``strain_columns`` and ``contact_columns``; numbers only, no NaN or
+    inf, pressures ≥ 0 and strictly increasing, contact flags 0 or 1.  Raises BadInput."""
+    path = Path(path)
+    try:
+        with open(path, newline="") as fh:
+            rows = list(csv.reader(fh))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(f"--sensors {path}: cannot read it ({getattr(exc, 'strerror', None) or exc})") from None
+    if not rows or not rows[0]:
+        raise BadInput(f"--sensors {path} is empty")
+    header = [h.strip() for h in rows[0]]
+    expected = ["pressure_Pa", *strain_columns, *contact_columns]
+    missing = [c for c in expected if c not in header]
+    extra = [c for c in header if c not in expected and c != "step"]
+    if missing or extra or len(set(header)) != len(header):
+        parts = [f"missing {', '.join(missing)}" if missing else "", f"unexpected {', '.join(extra)}" if extra else "",
+                 "repeated column names" if len(set(header)) != len(header) else ""]
+        raise BadInput(f"--sensors {path}: {'; '.join(p for p in parts if p)}. The scene's sensors (sensor_angles) "
+                       f"read the columns [step,] {', '.join(expected)}")
+    body = rows[1:]
+    if len(body) < 2:
+        raise BadInput(f"--sensors {path} has {len(body)} data rows; at least 2 are needed")
+    table = np.empty((len(body), len(header)))
+    for i, r in enumerate(body, start=2):
+        if len(r) != len(header):
+            raise BadInput(f"--sensors {path}, line {i}: {len(r)} values for {len(header)} columns")
+        for j, v in enumerate(r):
+            try:
+                table[i - 2, j] = float(v)
+            except ValueError:
+                raise BadInput(f"--sensors {path}, line {i}, column {header[j]}: {v!r} is not a number") from None
+    bad = ~np.isfinite(table)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise BadInput(f"--sensors {path}: {int(bad.sum())} NaN or infinite values, the first at line {i + 2}, "
+                       f"column {header[j]}")
+    col = {h: table[:, k] for k, h in enumerate(header)}
+    p = col["pressure_Pa"]
+    if np.any(p < 0) or np.any(np.diff(p) <= 0):
+        k = int(np.flatnonzero((np.diff(p) <= 0))[0]) + 1 if np.any(np.diff(p) <= 0) else int(np.argmin(p))
+        raise BadInput(f"--sensors {path}: pressure_Pa must be >= 0 and strictly increasing (one row per load step); "
+                       f"line {k + 2} reads {p[k]:g} Pa after {p[k - 1] if k else float('nan'):g} Pa")
+    if not np.any(p > 0):
+        raise BadInput(f"--sensors {path}: no row with a pressure above 0 Pa")
+    contacts = np.column_stack([col[c] for c in contact_columns]) if contact_columns else np.zeros((len(p), 0))
+    if np.any((contacts != 0) & (contacts != 1)):
+        raise BadInput(f"--sensors {path}: contact columns must be 0 or 1")
+    return Measurement(p, np.column_stack([col[c] for c in strain_columns]), contacts, tuple(strain_columns),
+                       tuple(contact_columns))
+
+
+def add_noise(meas: Measurement, sigma: float, seed: int) -> Measurement:
+    """The readings with seeded Gaussian noise of standard deviation ``sigma`` (strain) on
+    every strain of the loaded steps (synthetic studies)."""
+    rng = np.random.default_rng(seed)
+    noisy = meas.strains.copy()
+    noisy[meas.loaded] += sigma * rng.standard_normal(noisy[meas.loaded].shape)
+    return replace(meas, strains=noisy)
+
+
+def parse_fit(text: str, scene) -> list[str]:
+    """The ``--fit`` names, each a continuous parameter of ``scene`` (BadInput otherwise)."""
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    allowed = getattr(scene, "FIT_PARAMETERS", None)
+    if allowed is None:
+        raise BadInput(f"scene {scene.NAME} does not support identification (it has no sensor sensitivities)")
+    if not names:
+        raise BadInput(f"--fit names no parameter; choose from {', '.join(allowed)}")
+    unknown = [n for n in names if n not in allowed]
+    if unknown:
+        raise BadInput(f"--fit {', '.join(unknown)}: not a continuous parameter of {scene.NAME} that can be fitted; "
+                       f"choose from {', '.join(allowed)}")
+    if len(set(names)) != len(names):
+        raise BadInput("--fit names a parameter twice")
+    return names
+
+
+def parse_bounds(specs: list[str], names: list[str], start: dict, ranges: dict) -> dict:
+    """Bounds per fitted name: the parameter's physical range narrowed by ``--bounds
+    name=low:high``; the start must lie strictly inside (BadInput otherwise)."""
+    bounds = {n: tuple(ranges[n]) for n in names}
+    for spec in specs:
+        name, sep, rng = spec.partition("=")
+        name = name.strip()
+        if not sep or name not in names:
+            raise BadInput(f"--bounds {spec!r}: write NAME=LOW:HIGH for a parameter given to --fit ({', '.join(names)})")
+        try:
+            lo, hi = (float(v) for v in rng.split(":"))
+        except ValueError:
+            raise BadInput(f"--bounds {spec!r}: LOW:HIGH must be two numbers, e.g. {name}=1e3:1e4") from None
+        if math.isnan(lo) or math.isnan(hi) or not lo < hi:
+            raise BadInput(f"--bounds {spec!r}: need LOW < HIGH")
+        plo, phi = ranges[name]
+        bounds[name] = (max(lo, plo), min(hi, phi))
+    for n in names:
+        lo, hi = bounds[n]
+        if not lo < start[n] < hi:
+            raise BadInput(f"the start {n} = {start[n]:g} lies outside its bounds ({lo:g}, {hi:g}): set the start with "
+                           f"--set {n}=VALUE or widen --bounds")
+    return bounds
+
+
+def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bounds: dict,
+        progress: Callable[[str], None] | None = print, max_nfev: int = 40) -> dict:
+    """Least-squares fit of the strain readings.  ``simulate(values) -> (strains (S, m),
+    jacobian (S, m, k))`` at the parameter values (dict).  Returns the result record (see
+    the module notes) with the fitted strains (S, m) under ``fitted_strains``; a forward run that fails at a trial point makes that point's misfit
+    infinite, so the trust region shrinks away from it."""
+    # the unknowns are u = ln(θ/θ₀): the positive parameters span decades, and a factor of
+    # two off is the same distance whichever way and whatever the unit
+    theta0 = np.array([start[n] for n in names], float)
+    with np.errstate(divide="ignore"):
+        lo = np.log(np.array([bounds[n][0] for n in names]) / theta0)
+        hi = np.log(np.array([bounds[n][1] for n in names]) / theta0)
+    to_theta = lambda u: theta0 * np.exp(u)  # noqa: E731
+    rows = meas.loaded
+    cache: dict = {}
+    log = {"forward_runs": 0, "forward_s": 0.0, "iterations": 0, "failed_runs": 0, "history": []}
+
+    def evaluate(u):
+        key = tuple(np.round(u, 15))
+        if key not in cache:
+            values = dict(zip(names, to_theta(u)))
+            t = time.perf_counter()
+            try:
+                s, jac = simulate(values)
+                r = (s[rows] - meas.strains[rows]).ravel()
+                j = (jac[rows] * to_theta(u)).reshape(len(r), len(names))
+            except (RuntimeError, ValueError) as exc:  # StepFailed, no equilibrium at a trial point
+                log["failed_runs"] += 1
+                if progress:
+                    progress(f"  forward run failed at {_fmt(values)}: {exc}")
+                r, j = None, None
+            log["forward_runs"] += 1
+            log["forward_s"] += time.perf_counter() - t
+            cache.clear()
+            cache[key] = (r, j)
+        return cache[key]
+
+    def residual(u):
+        r, _ = evaluate(u)
+        return np.full(int(rows.sum()) * meas.strains.shape[1], 1e3) if r is None else r
+
+    def jacobian(u):
+        r, j = evaluate(u)
+        return np.zeros((int(rows.sum()) * meas.strains.shape[1], len(names))) if j is None else j
+
+    def callback(intermediate_result):
+        log["iterations"] += 1
+        u = intermediate_result.x
+        rms = math.sqrt(2.0 * intermediate_result.cost / max(1, len(residual(u))))
+        log["history"].append({"iteration": log["iterations"], "rms_misfit": rms,
+                               **dict(zip(names, to_theta(u).tolist()))})
+        if progress:
+            progress(f"iteration {log['iterations']}: rms misfit {rms:.4e}, {_fmt(dict(zip(names, to_theta(u))))}")
+
+    from scipy.optimize import least_squares
+
+    if progress:
+        progress(f"start: {_fmt(start)}")
+    t0 = time.perf_counter()
+    res = least_squares(residual, np.zeros(len(names)), jac=jacobian, bounds=(lo, hi), method="trf",
+                        x_scale=1.0, max_nfev=max_nfev, callback=callback, xtol=1e-10, ftol=1e-12, gtol=1e-12)
+    r, j = evaluate(res.x)
+    fitted = meas.strains.copy()
+    if r is not None:
+        fitted[rows] = r.reshape(-1, meas.strains.shape[1]) + meas.strains[rows]
+        fitted[~rows] = 0.0
+    if r is None:
+        raise RuntimeError("the forward run failed at the final parameters")
+    n, k = len(r), len(names)
+    ssr = float(r @ r)
+    s2 = ssr / max(1, n - k)
+    values = to_theta(res.x)
+    try:
+        cov_u = s2 * np.linalg.inv(j.T @ j)  # of ln θ: the standard error of θ is θ·σ(ln θ) to first order
+        se = np.sqrt(np.maximum(np.diag(cov_u), 0.0)) * values
+        corr = cov_u / np.sqrt(np.outer(np.diag(cov_u), np.diag(cov_u)))
+    except np.linalg.LinAlgError:
+        se, corr = np.full(k, np.inf), np.full((k, k), np.nan)
+    return {"parameters": {nm: {"value": float(v), "standard_error": float(e), "start": float(start[nm]),
+                                "bounds": list(bounds[nm])} for nm, v, e in zip(names, values, se)},
+            "correlation": np.asarray(corr).tolist(), "noise_level": math.sqrt(s2), "rms_misfit": math.sqrt(ssr / n),
+            "readings": n, "iterations": log["iterations"], "forward_runs": log["forward_runs"],
+            "jacobian_evaluations": int(res.njev or 0), "failed_forward_runs": log["failed_runs"],
+            "forward_time_s": log["forward_s"], "wall_time_s": time.perf_counter() - t0,
+            "optimizer_status": int(res.status), "optimizer_message": res.message, "history": log["history"],
+            "fitted_strains": fitted}
+
+
+def _fmt(values: dict) -> str:
+    return ", ".join(f"{k} {v:.6g}" for k, v in values.items())
+
+
+def _candidate(scene_name: str, p: dict, meas: Measurement, names: list[str], start: dict, bounds: dict) -> dict:
+    """One discrete candidate's fit, on a Dask worker (no progress lines)."""
+    from .cli import load_scene
+    from .scene import quiet_start
+
+    quiet_start(False)
+    scene = load_scene(scene_name)
+    return fit(_simulator(scene, p, meas, names), meas, names, start, bounds, progress=None)
+
+
+def _simulator(scene, p: dict, meas: Measurement, names: list[str]):
+    def simulate(values):
+        r = scene.simulate_sensors({**p, **values}, meas.pressures, names)
+        return r["strains"], r["jacobian"]
+    return simulate
+
+
+def parse_enumerate(spec: str | None, scene, sets: list[str]) -> tuple[str, list] | None:
+    """``--enumerate name=v1,v2,...``: a discrete (integer) scene parameter and its candidates."""
+    if not spec:
+        return None
+    name, sep, values = spec.partition("=")
+    params = {q.name: q for q in scene.PARAMETERS}
+    name = name.strip()
+    if not sep or name not in params or type(params[name].default) is not int:
+        ints = [q.name for q in scene.PARAMETERS if type(q.default) is int]
+        raise BadInput(f"--enumerate {spec!r}: write NAME=V1,V2,... for an integer parameter of {scene.NAME} "
+                       f"({', '.join(ints)})")
+    try:
+        cands = [int(v) for v in values.split(",") if v.strip()]
+    except ValueError:
+        raise BadInput(f"--enumerate {spec!r}: the candidates must be integers") from None
+    if len(cands) < 2 or len(set(cands)) != len(cands):
+        raise BadInput(f"--enumerate {spec!r}: give at least two different candidates")
+    if any(s.partition("=")[0].strip() == name for s in sets):
+        raise BadInput(f"--enumerate {name} and --set {name} both set it: leave out the --set")
+    return name, cands
+
+
+def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: list[str] | None = None,
+             enumerate_spec: str | None = None, noise: float = 0.0, seed: int = 0, workers: int = 2,
+             scheduler: str | None = None, overwrite: bool = False, progress: bool = True,
+             max_nfev: int = 40) -> dict:
+    """``warpballoon identify``: check everything, then fit (see the module notes) and write
+    ``out/identified.json``, ``out/fit.png``, ``out/fitted_sensors.csv``, ``out/progress.log``
+    and the scene's lumped estimates of the same data.  The scene's ``max_pressure`` is the
+    last pressure of the sensors file (the contact penalty is set by it).  Raises BadInput
+    before any run for bad input."""
+    import json
+    import os
+    import platform
+    from datetime import datetime, timezone
+
+    from .io import list_files, versions, write_json, write_table
+    from .scene import SUMMARY_FORMAT, check_parameters, prepare_folder, resolve
+
+    names = parse_fit(fit_text, scene)
+    disc = parse_enumerate(enumerate_spec, scene, sets)
+    if not (math.isfinite(noise) and noise >= 0):
+        raise BadInput(f"--noise must be a strain >= 0, got {noise}")
+    p0 = resolve(scene.PARAMETERS, sets)
+    strain_cols, contact_cols = scene.sensor_columns(p0)
+    meas = read_sensors(sensors, strain_cols, contact_cols)
+    sets = list(sets) + [f"max_pressure={float(meas.pressures[-1])!r}"]
+    candidates = [None] if disc is None else disc[1]
+    checked = []
+    for v in candidates:  # every candidate's parameters are checked before any run
+        extra = [] if v is None else [f"{disc[0]}={v}"]
+        p, _ = check_parameters(scene, sets + extra)
+        checked.append(p)
+    p = checked[0]
+    start = {n: scene.parameter_value(p, n) for n in names}
+    bnds = parse_bounds(bounds or [], names, start, {n: scene.FIT_PARAMETERS[n](p) for n in names})
+    for q in checked[1:]:
+        parse_bounds(bounds or [], names, start, {n: scene.FIT_PARAMETERS[n](q) for n in names})
+    if noise > 0:
+        meas = add_noise(meas, noise, seed)
+    out = Path(out)
+    kept = prepare_folder(out, overwrite)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BadInput(f"cannot create the output folder {out}: {exc.strerror or exc}") from exc
+    summary = {"format": SUMMARY_FORMAT, "scene": scene.NAME, "command": "identify", "parameters": p,
+               "sensors": str(sensors), "fit": names, "noise_added": noise, "seed": seed, "versions": versions(),
+               "status": "running", "run": {"pid": os.getpid(), "host": platform.node(),
+                                            "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                                            "preexisting": kept}}
+    write_json(out / "summary.json", summary)
+    log = open(out / "progress.log", "w")
+
+    def say(line: str) -> None:
+        log.write(line + "\n")
+        log.flush()
+        if progress:
+            print(line, flush=True)
+
+    t0 = time.perf_counter()
+    try:
+        if disc is None:
+            result = fit(_simulator(scene, p, meas, names), meas, names, start, bnds, progress=say, max_nfev=max_nfev)
+            table = None
+        else:
+            result, table = _enumerate(scene, checked, disc, meas, names, start, bnds, workers, scheduler, say)
+        record = {k: v for k, v in result.items() if k != "fitted_strains"}
+        record.update(scene=scene.NAME, sensors=str(sensors), noise_added=noise, seed=seed,
+                      total_wall_time_s=time.perf_counter() - t0)
+        if table is not None:
+            record["enumerated"] = {"parameter": disc[0], "candidates": table,
+                                    "chosen": result["chosen"]}
+        reference = _reference_parameters(Path(sensors), names + ([disc[0]] if disc else []), scene)
+        if reference:
+            record["reference_parameters"] = reference
+        lumped = getattr(scene, "lumped_identification", None)
+        if lumped is not None:
+            record["lumped_estimates"] = lumped({**p, **({disc[0]: result["chosen"]} if disc else {})},
+                                                meas, Path(sensors), out, record)
+        write_json(out / "identified.json", record)
+        write_table(out / "fitted_sensors.csv", {"pressure_Pa": meas.pressures,
+                                                 **{c: result["fitted_strains"][:, k]
+                                                    for k, c in enumerate(meas.strain_columns)}})
+        plot_fit(out / "fit.png", meas, result["fitted_strains"], record)
+        say(f"identified: {_fmt({n: record['parameters'][n]['value'] for n in names})} "
+            f"(rms misfit {record['rms_misfit']:.3e}, {record['forward_runs']} forward runs, "
+            f"{record['total_wall_time_s']:.0f} s)")
+        summary["status"] = "ok"
+        return record
+    except BaseException as exc:
+        summary["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+        if isinstance(exc, Exception):
+            summary["error"] = f"{type(exc).__name__}: {exc}"
+        raise
+    finally:
+        log.close()
+        summary["wall_time_s"] = time.perf_counter() - t0
+        summary["run"]["files"] = sorted(set(list_files(out)) - set(kept) | {"summary.json"})
+        write_json(out / "summary.json", summary)
+
+
+def _enumerate(scene, checked, disc, meas, names, start, bounds, workers, scheduler, say):
+    """Fit every candidate on Dask; the one with the smallest misfit wins."""
+    from dask.distributed import as_completed
+
+    from .sweep import dask_client
+
+    name, cands = disc
+    results = {}
+    with dask_client(workers, scheduler) as client:
+        futures = {client.submit(_candidate, scene.NAME, q, meas, names, start, bounds, pure=False): v
+                   for v, q in zip(cands, checked)}
+        say(f"fitting {len(cands)} candidates of {name} ({', '.join(map(str, cands))}) on {workers} workers")
+        for fut in as_completed(futures):
+            v = futures[fut]
+            try:
+                results[v] = fut.result()
+                say(f"  {name} = {v}: rms misfit {results[v]['rms_misfit']:.4e}, "
+                    f"{_fmt({n: results[v]['parameters'][n]['value'] for n in names})}")
+            except Exception as exc:  # a candidate whose forward runs fail is out of the running
+                results[v] = None
+                say(f"  {name} = {v}: failed ({type(exc).__name__}: {exc})")
+    ok = {v: r for v, r in results.items() if r is not None}
+    if not ok:
+        raise RuntimeError(f"every candidate of {name} failed")
+    best = min(ok, key=lambda v: ok[v]["rms_misfit"])
+    table = [{name: v, "rms_misfit": None if results[v] is None else results[v]["rms_misfit"],
+              **({} if results[v] is None else {n: results[v]["parameters"][n]["value"] for n in names})}
+             for v in cands]
+    return {**ok[best], "chosen": best}, table
+
+
+def _reference_parameters(sensors: Path, names: list[str], scene) -> dict | None:
+    """The true parameters of synthetic data: those of the run whose ``summary.json`` sits
+    beside the sensors file (None when there is none)."""
+    import json
+
+    try:
+        s = json.loads((sensors.parent / "summary.json").read_text())
+        prm = s["parameters"]
+        return {n: scene.parameter_value(prm, n) if n in scene.FIT_PARAMETERS else prm[n] for n in names}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def plot_fit(path: Path, meas: Measurement, fitted: np.ndarray, record: dict) -> None:
+    """Measured (points) against fitted (lines) strain readings over the pressure, one
+    panel per distinct sensor (mirror images of one sensor read alike and share a panel)."""
+    from .plots import plot_panels
+
+    panels, seen = [], []
+    for k, col in enumerate(meas.strain_columns):
+        if any(np.allclose(fitted[:, k], fitted[:, j], rtol=1e-9, atol=1e-12) for j in seen):
+            continue
+        seen.append(k)
+        pk = meas.pressures / 1e3
+        panels.append({"title": col.replace("_strain", "").replace("sensor_", "sensor "),
+                       "curves": [{"x": pk, "y": meas.strains[:, k], "label": "measured", "color": "k",
+                                   "linestyle": "none", "marker": "."},
+                                  {"x": pk, "y": fitted[:, k], "label": "fitted", "color": "C3"}]})
+    values = ", ".join(f"{n} {v['value']:.4g} ± {v['standard_error']:.2g}" for n, v in record["parameters"].items())
+    plot_panels(path, panels, "pressure [kPa]", "strain [-]", f"Identified: {values}")
