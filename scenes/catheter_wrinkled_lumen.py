@@ -57,6 +57,16 @@ tissue with the pressure on its lumen and no balloon, for Fig. 7d
 von Mises, fibre stretch, layer).  The lumped estimates' E_tiss true value is left empty
 (a continuum has no single wall law).
 
+Tissue constants: ``tissue_c``, ``tissue_k1``, ``tissue_k2`` override the dense layer's HGO
+constants of ``tissue_set`` (compliant and continuum tissue); the loose layer follows with
+seed 001's ratio (c and k1 a 208th of the dense layer's, the same k2).
+
+Identification (``warpballoon identify``, :mod:`warpballoon.identify`): with continuum
+tissue, :func:`simulate_sensors` gives the sensor strains on a pressure schedule and their
+exact derivatives along the equilibrium path in any of :data:`FIT_PARAMETERS`
+(:mod:`warpballoon.sensitivity`); :func:`lumped_identification` puts the Appendix 5
+estimates of the same readings beside the identified values.
+
 Pressure ramp: ``fine_step`` (10 Pa) steps up to ``fine_until`` (2 kPa), where the balloon is
 compliant, then steps growing by ``growth`` per step to ``max_pressure`` (15 kPa); each
 step converged by Newton with cutbacks; where Newton fails (the nearly stress-free

@@ -115,6 +115,9 @@ def main(argv=None) -> int:
                    help="bounds of a fitted parameter (default: its physical range)")
     i.add_argument("--enumerate", default=None, metavar="NAME=V1,V2,...",
                    help="a discrete parameter (e.g. wrinkles) to pick by fitting every candidate, on Dask")
+    i.add_argument("--scan", default=None, metavar="NAME=LOW:HIGH:N",
+                   help="profile a fitted parameter first (the others fitted at N geometric values), then fit all "
+                        "from the best: for a misfit with several minima")
     i.add_argument("--noise", type=float, default=0.0, metavar="STRAIN",
                    help="add seeded Gaussian noise of this standard deviation to the measured strains (synthetic "
                         "studies)")
@@ -173,7 +176,7 @@ def _identify(a) -> int:
         raise BadInput("--max-runs must be >= 2 and --workers >= 1")
     try:
         record = identify(load_scene(a.scene), a.sensors, a.fit, a.set, a.out, a.bounds, a.enumerate, a.noise,
-                          a.seed, a.workers, a.scheduler, a.overwrite, not a.no_progress, a.max_runs)
+                          a.seed, a.workers, a.scheduler, a.overwrite, not a.no_progress, a.max_runs, a.scan)
     except BadInput:
         raise
     except KeyboardInterrupt:

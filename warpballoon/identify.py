@@ -14,6 +14,12 @@ with bounds, in the logarithms of the parameters over their starting values.  St
 the Gauss–Newton covariance s²(JᵀJ)⁻¹ at the optimum, with the noise level s² = SSR/(N − k)
 estimated from the residuals.  Discrete parameters (``wrinkles``) are enumerated: every
 candidate is fitted, on Dask like a sweep, and the smallest misfit wins.
+
+The misfit need not have one minimum: the lumen's wrinkle amplitude and the tissue's
+stiffnesses trade off (a deeper fold in a stiffer matrix with softer fibres), and from
+twice the true amplitude a local method stalls in a second valley.  ``--scan
+name=low:high:n`` profiles one parameter first: at n geometrically spaced values the
+others are fitted with it held (on Dask), and the full fit starts from the best.
 """
 
 from __future__ import annotations
@@ -210,7 +216,7 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
         progress(f"start: {_fmt(start)}")
     t0 = time.perf_counter()
     res = least_squares(residual, np.zeros(len(names)), jac=jacobian, bounds=(lo, hi), method="trf",
-                        x_scale=1.0, max_nfev=max_nfev, callback=callback, xtol=1e-10, ftol=1e-12, gtol=1e-12)
+                        x_scale=1.0, max_nfev=max_nfev, callback=callback, xtol=1e-8, ftol=1e-10, gtol=1e-10)
     r, j = evaluate(res.x)
     fitted = meas.strains.copy()
     if r is not None:
@@ -242,14 +248,39 @@ def _fmt(values: dict) -> str:
     return ", ".join(f"{k} {v:.6g}" for k, v in values.items())
 
 
-def _candidate(scene_name: str, p: dict, meas: Measurement, names: list[str], start: dict, bounds: dict) -> dict:
-    """One discrete candidate's fit, on a Dask worker (no progress lines)."""
+def _candidate(scene_name: str, p: dict, meas: Measurement, names: list[str], start: dict, bounds: dict,
+               max_nfev: int = 40) -> dict:
+    """One candidate's fit, on a Dask worker (no progress lines); a candidate whose fit
+    fails is returned as {"error": ...}."""
     from .cli import load_scene
     from .scene import quiet_start
 
     quiet_start(False)
     scene = load_scene(scene_name)
-    return fit(_simulator(scene, p, meas, names), meas, names, start, bounds, progress=None)
+    try:
+        return fit(_simulator(scene, p, meas, names), meas, names, start, bounds, progress=None, max_nfev=max_nfev)
+    except (RuntimeError, ValueError) as exc:
+        return {"error": f"{type(exc).__name__}: {exc}"}
+
+
+def parse_scan(spec: str | None, names: list[str], bounds: dict) -> tuple[str, list[float]] | None:
+    """``--scan name=low:high:n``: n values of a fitted parameter, geometrically spaced."""
+    if not spec:
+        return None
+    name, sep, rng = spec.partition("=")
+    name = name.strip()
+    if not sep or name not in names or len(names) < 2:
+        raise BadInput(f"--scan {spec!r}: write NAME=LOW:HIGH:N for one of the --fit parameters "
+                       f"({', '.join(names)}) while fitting at least one other")
+    try:
+        lo, hi, n = rng.split(":")
+        lo, hi, n = float(lo), float(hi), int(n)
+    except ValueError:
+        raise BadInput(f"--scan {spec!r}: LOW:HIGH:N must be two numbers and an integer") from None
+    blo, bhi = bounds[name]
+    if not (0 < lo < hi and n >= 2 and blo < lo and hi < bhi):
+        raise BadInput(f"--scan {spec!r}: need 0 < LOW < HIGH inside the bounds ({blo:g}, {bhi:g}) and N >= 2")
+    return name, list(np.geomspace(lo, hi, n))
 
 
 def _simulator(scene, p: dict, meas: Measurement, names: list[str]):
@@ -284,7 +315,7 @@ def parse_enumerate(spec: str | None, scene, sets: list[str]) -> tuple[str, list
 def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: list[str] | None = None,
              enumerate_spec: str | None = None, noise: float = 0.0, seed: int = 0, workers: int = 2,
              scheduler: str | None = None, overwrite: bool = False, progress: bool = True,
-             max_nfev: int = 40) -> dict:
+             max_nfev: int = 40, scan_spec: str | None = None) -> dict:
     """``warpballoon identify``: check everything, then fit (see the module notes) and write
     ``out/identified.json``, ``out/fit.png``, ``out/fitted_sensors.csv``, ``out/progress.log``
     and the scene's lumped estimates of the same data.  The scene's ``max_pressure`` is the
@@ -317,6 +348,9 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
     bnds = parse_bounds(bounds or [], names, start, {n: scene.FIT_PARAMETERS[n](p) for n in names})
     for q in checked[1:]:
         parse_bounds(bounds or [], names, start, {n: scene.FIT_PARAMETERS[n](q) for n in names})
+    scan = parse_scan(scan_spec, names, bnds)
+    if scan and disc:
+        raise BadInput("--scan and --enumerate together would fit every scan value of every candidate: use one")
     if noise > 0:
         meas = add_noise(meas, noise, seed)
     out = Path(out)
@@ -341,14 +375,20 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
 
     t0 = time.perf_counter()
     try:
+        profile = None
+        if scan:
+            start, profile = _scan(scene, p, scan, meas, names, start, bnds, workers, scheduler, say, max_nfev)
         if disc is None:
             result = fit(_simulator(scene, p, meas, names), meas, names, start, bnds, progress=say, max_nfev=max_nfev)
             table = None
         else:
-            result, table = _enumerate(scene, checked, disc, meas, names, start, bnds, workers, scheduler, say)
+            result, table = _enumerate(scene, checked, disc, meas, names, start, bnds, workers, scheduler, say,
+                                       max_nfev)
         record = {k: v for k, v in result.items() if k != "fitted_strains"}
         record.update(scene=scene.NAME, sensors=str(sensors), noise_added=noise, seed=seed,
                       total_wall_time_s=time.perf_counter() - t0)
+        if profile is not None:
+            record["scan"] = {"parameter": scan[0], "profile": profile}
         if table is not None:
             record["enumerated"] = {"parameter": disc[0], "candidates": table,
                                     "chosen": result["chosen"]}
@@ -381,27 +421,39 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
         write_json(out / "summary.json", summary)
 
 
-def _enumerate(scene, checked, disc, meas, names, start, bounds, workers, scheduler, say):
-    """Fit every candidate on Dask; the one with the smallest misfit wins."""
+def _fit_all(scene, jobs: dict, meas, workers, scheduler, say, max_nfev: int = 40) -> dict:
+    """Fit every job {label: (parameters, names, start, bounds)} on Dask; {label: result or None}."""
     from dask.distributed import as_completed
 
     from .sweep import dask_client
 
-    name, cands = disc
     results = {}
     with dask_client(workers, scheduler) as client:
-        futures = {client.submit(_candidate, scene.NAME, q, meas, names, start, bounds, pure=False): v
-                   for v, q in zip(cands, checked)}
-        say(f"fitting {len(cands)} candidates of {name} ({', '.join(map(str, cands))}) on {workers} workers")
+        futures = {client.submit(_candidate, scene.NAME, q, meas, nm, st, bd, max_nfev, pure=False): label
+                   for label, (q, nm, st, bd) in jobs.items()}
         for fut in as_completed(futures):
-            v = futures[fut]
+            label = futures[fut]
             try:
-                results[v] = fut.result()
-                say(f"  {name} = {v}: rms misfit {results[v]['rms_misfit']:.4e}, "
-                    f"{_fmt({n: results[v]['parameters'][n]['value'] for n in names})}")
-            except Exception as exc:  # a candidate whose forward runs fail is out of the running
-                results[v] = None
-                say(f"  {name} = {v}: failed ({type(exc).__name__}: {exc})")
+                r = fut.result()
+            except Exception as exc:  # a worker that died: that candidate is out of the running
+                r = {"error": f"{type(exc).__name__}: {exc}"}
+            if "error" in r:
+                say(f"  {label}: failed ({r['error']})")
+                results[label] = None
+            else:
+                results[label] = r
+                say(f"  {label}: rms misfit {r['rms_misfit']:.4e}, "
+                    f"{_fmt({n: v['value'] for n, v in r['parameters'].items()})}")
+    return results
+
+
+def _enumerate(scene, checked, disc, meas, names, start, bounds, workers, scheduler, say, max_nfev):
+    """Fit every candidate of the discrete parameter; the one with the smallest misfit wins."""
+    name, cands = disc
+    say(f"fitting {len(cands)} candidates of {name} ({', '.join(map(str, cands))}) on {workers} workers")
+    res = _fit_all(scene, {f"{name} = {v}": (q, names, start, bounds) for v, q in zip(cands, checked)}, meas,
+                   workers, scheduler, say, max_nfev)
+    results = {v: res[f"{name} = {v}"] for v in cands}
     ok = {v: r for v, r in results.items() if r is not None}
     if not ok:
         raise RuntimeError(f"every candidate of {name} failed")
@@ -410,6 +462,26 @@ def _enumerate(scene, checked, disc, meas, names, start, bounds, workers, schedu
               **({} if results[v] is None else {n: results[v]["parameters"][n]["value"] for n in names})}
              for v in cands]
     return {**ok[best], "chosen": best}, table
+
+
+def _scan(scene, p, scan, meas, names, start, bounds, workers, scheduler, say, max_nfev):
+    """The profile over the scanned parameter: the others fitted with it held at each value
+    (at most 10 forward runs each); returns the start of the full fit and the profile."""
+    name, values = scan
+    rest = [n for n in names if n != name]
+    say(f"scanning {name} over {', '.join(f'{v:.4g}' for v in values)} (fitting {', '.join(rest)} at each)")
+    jobs = {f"{name} = {v:.6g}": ({**p, name: v}, rest, {n: start[n] for n in rest}, {n: bounds[n] for n in rest})
+            for v in values}
+    res = _fit_all(scene, jobs, meas, workers, scheduler, say, min(max_nfev, 10))
+    found = [res[label] for label in jobs]
+    profile = [{name: v, "rms_misfit": None if r is None else r["rms_misfit"],
+                **({} if r is None else {n: r["parameters"][n]["value"] for n in rest})}
+               for v, r in zip(values, found)]
+    ok = [row for row in profile if row["rms_misfit"] is not None]
+    if not ok:
+        raise RuntimeError(f"every fit of the {name} scan failed")
+    best = min(ok, key=lambda row: row["rms_misfit"])
+    return {n: best[n] for n in names}, profile
 
 
 def _reference_parameters(sensors: Path, names: list[str], scene) -> dict | None:

@@ -1,0 +1,173 @@
+"""Reverse identification (issue 12): path sensitivities against finite differences of whole
+runs, a fit through the command line, and bad input refused before any run."""
+
+import json
+
+import numpy as np
+import pytest
+
+from warpballoon.cli import main
+from warpballoon.identify import Measurement, add_noise, read_sensors
+from warpballoon.scene import BadInput, resolve
+
+sc = pytest.importorskip("warpballoon.scenes.catheter_wrinkled_lumen")
+
+# a coarse continuum case: 8 balloon elements on the half wrinkle, 2 + 6 tissue elements
+COARSE = {"tissue": "continuum", "n_theta": "48", "tissue_dense_elements": "2", "tissue_loose_elements": "6",
+          "max_pressure": "400", "fine_step": "100", "free_inflation": "false"}
+
+
+def coarse(**extra):
+    return resolve(sc.PARAMETERS, {**COARSE, **{k: str(v) for k, v in extra.items()}})
+
+
+def test_tissue_constants_override_the_set_with_the_loose_ratio():
+    base = sc.tissue_layers(coarse())
+    assert base == sc.URETHRA_WALLS["average"]
+    wall = sc.tissue_layers(coarse(tissue_c=5000.0, tissue_k2=0.3))
+    assert wall.dense.c == 5000.0 and wall.dense.k1 == base.dense.k1 and wall.dense.k2 == 0.3
+    assert wall.loose.c == pytest.approx(5000.0 / 208.0) and wall.loose.k1 == pytest.approx(base.dense.k1 / 208.0)
+    assert wall.loose.k2 == 0.3
+    with pytest.raises(ValueError, match="tissue_c"):
+        sc.check(coarse(tissue_c=-1.0))
+    with pytest.raises(ValueError, match="tissue=compliant or tissue=continuum"):
+        sc.check(resolve(sc.PARAMETERS, {"tissue_k1": "100"}))
+
+
+def test_path_sensitivities_match_finite_differences_of_whole_runs():
+    """dy/dθ of every sensor strain at every step, against central differences of whole runs
+    (relative step 1e-4), to 1e-4 of the derivative's norm, for c, k1 and the wrinkle
+    amplitude (which moves the tissue mesh, its pre-stretch and the balloon's radius)."""
+    p = coarse()
+    pressures = np.concatenate([[0.0], sc.schedule(p)])
+    fit = ("tissue_c", "tissue_k1", "aspect")
+    base = sc.simulate_sensors(p, pressures, fit)
+    assert np.all(base["strains"][0] == 0.0) and np.all(base["jacobian"][0] == 0.0)
+    for k, name in enumerate(fit):
+        v = sc.parameter_value(p, name)
+        d = 1e-4 * v
+        plus, minus = (sc.simulate_sensors({**p, name: v + s * d}, pressures)["strains"] for s in (1.0, -1.0))
+        fd = (plus - minus) / (2.0 * d)
+        jac = base["jacobian"][:, :, k]
+        assert np.linalg.norm(jac) * v > 1e-3  # the readings do depend on it
+        assert np.linalg.norm(fd - jac) <= 1e-4 * np.linalg.norm(jac), name
+
+
+def _write_sensors(path, p, pressures, strains=None, drop=None, extra=None):
+    cols, contacts = sc.sensor_columns(p)
+    header = ["step", "pressure_Pa"] + cols + contacts
+    if drop:
+        header.remove(drop)
+    if extra:
+        header.append(extra)
+    rng = np.random.default_rng(0)
+    lines = [",".join(header)]
+    for i, pr in enumerate(pressures):
+        row = {"step": i, "pressure_Pa": pr, **{c: 0.01 * i for c in cols}, **{c: 0 for c in contacts}}
+        row.update((strains or {}).get(i, {}))
+        lines.append(",".join(str(row.get(h, rng.random())) for h in header))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("case, message", [
+    ("missing", "missing perimeter_strain"),
+    ("extra", "unexpected bogus"),
+    ("decreasing", "strictly increasing"),
+    ("nan", "NaN"),
+    ("text", "is not a number"),
+    ("fit_unknown", "not a continuous parameter"),
+    ("fit_discrete", "not a continuous parameter"),
+    ("bounds_exclude", "outside its bounds"),
+    ("bounds_bad", "LOW:HIGH"),
+    ("enumerate_float", "integer parameter"),
+    ("noise", "--noise"),
+    ("scan_one", "--scan"),
+])
+def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
+    p = coarse()
+    pressures = [0.0, 100.0, 200.0]
+    sensors = tmp_path / "sensors.csv"
+    _write_sensors(sensors, p, [0.0, 200.0, 100.0] if case == "decreasing" else pressures,
+                   strains={1: {"perimeter_strain": "nan" if case == "nan" else "abc" if case == "text" else 0.01}},
+                   drop="perimeter_strain" if case == "missing" else None, extra="bogus" if case == "extra" else None)
+    fit = {"fit_unknown": "tissue_c,stiffness", "fit_discrete": "wrinkles"}.get(case, "tissue_c")
+    args = ["identify", "catheter_wrinkled_lumen", "--sensors", str(sensors), "--fit", fit,
+            "--out", str(tmp_path / "out")] + [f"--set={k}={v}" for k, v in COARSE.items()]
+    if case == "bounds_exclude":
+        args += ["--bounds", "tissue_c=5000:9000"]
+    if case == "bounds_bad":
+        args += ["--bounds", "tissue_c=5000"]
+    if case == "enumerate_float":
+        args += ["--enumerate", "aspect=1,2"]
+    if case == "noise":
+        args += ["--noise", "-0.01"]
+    if case == "scan_one":
+        args += ["--scan", "tissue_c=1000:5000:3"]
+    assert main(args) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_noise_is_seeded_and_leaves_the_reference_row():
+    meas = Measurement(np.array([0.0, 100.0, 200.0]), np.zeros((3, 2)), np.zeros((3, 1)), ("a", "b"), ("c",))
+    one, two = add_noise(meas, 0.01, 3), add_noise(meas, 0.01, 3)
+    assert np.array_equal(one.strains, two.strains) and np.all(one.strains[0] == 0.0)
+    assert 0.001 < np.std(one.strains[1:]) < 0.05
+
+
+def test_identify_recovers_the_dense_layer_stiffness_from_a_scene_run(tmp_path):
+    """Synthetic sensors from the scene itself; tissue_c from half its value through the
+    command line, with its files and a standard error that covers the truth."""
+    data = tmp_path / "data"
+    sets = [f"--set={k}={v}" for k, v in COARSE.items()]
+    assert main(["run", "catheter_wrinkled_lumen", "--out", str(data), "--no-progress"] + sets) == 0
+    meas = read_sensors(data / "sensors.csv", *sc.sensor_columns(coarse()))
+    assert meas.loaded.sum() == 4
+    out = tmp_path / "fit"
+    true_c = sc.URETHRA_WALLS["average"].dense.c
+    assert main(["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
+                 "--set", f"tissue_c={0.5 * true_c}", "--out", str(out), "--no-progress"] + sets) == 0
+    rec = json.loads((out / "identified.json").read_text())
+    c = rec["parameters"]["tissue_c"]
+    assert abs(c["value"] / true_c - 1.0) < 1e-4
+    assert rec["reference_parameters"]["tissue_c"] == true_c
+    assert rec["forward_runs"] >= 2 and rec["rms_misfit"] < 1e-6
+    for f in ("fit.png", "fitted_sensors.csv", "progress.log", "lumped_estimates.csv", "summary.json"):
+        assert (out / f).exists(), f
+    assert json.loads((out / "summary.json").read_text())["status"] == "ok"
+    # rerun into the same folder is refused (exit 2) unless --overwrite
+    again = ["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
+             "--out", str(out), "--no-progress"] + sets
+    assert main(again) == 2
+
+
+def test_read_sensors_rejects_a_file_without_loaded_rows(tmp_path):
+    p = coarse()
+    with pytest.raises(BadInput, match="at least 2"):
+        read_sensors(_write_sensors(tmp_path / "s.csv", p, [0.0]), *sc.sensor_columns(p))
+
+
+def test_enumeration_picks_the_wrinkle_count_and_the_scan_profiles_the_amplitude(tmp_path):
+    """Synthetic sensors of 12 wrinkles: of 10 and 12 (each with tissue_c fitted) the fit
+    keeps 12; a scan of aspect (tissue_c fitted at each value) starts the full fit near the
+    truth, which it then recovers."""
+    data = tmp_path / "data"
+    sets = [f"--set={k}={v}" for k, v in COARSE.items()]
+    assert main(["run", "catheter_wrinkled_lumen", "--out", str(data), "--no-progress"] + sets) == 0
+    base = ["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--no-progress"]
+    true_c = sc.URETHRA_WALLS["average"].dense.c
+    sets_no_wrinkles = [s for s in sets if "wrinkles" not in s]
+    assert main(base + ["--fit", "tissue_c", "--enumerate", "wrinkles=10,12", "--set", f"tissue_c={0.7 * true_c}",
+                        "--out", str(tmp_path / "enum"), "--max-runs", "8"] + sets_no_wrinkles) == 0
+    rec = json.loads((tmp_path / "enum" / "identified.json").read_text())
+    assert rec["enumerated"]["chosen"] == 12
+    misfits = {row["wrinkles"]: row["rms_misfit"] for row in rec["enumerated"]["candidates"]}
+    assert misfits[12] < 0.1 * misfits[10]
+    assert main(base + ["--fit", "tissue_c,aspect", "--scan", "aspect=0.06e-3:0.15e-3:3", "--set",
+                        f"tissue_c={0.7 * true_c}", "--set", "aspect=0.18e-3", "--out", str(tmp_path / "scan"),
+                        "--max-runs", "12"] + sets) == 0
+    rec = json.loads((tmp_path / "scan" / "identified.json").read_text())
+    assert [row["aspect"] for row in rec["scan"]["profile"]] == pytest.approx(list(np.geomspace(0.06e-3, 0.15e-3, 3)))
+    assert abs(rec["parameters"]["aspect"]["value"] / 1e-4 - 1.0) < 1e-3
+    assert abs(rec["parameters"]["tissue_c"]["value"] / true_c - 1.0) < 1e-3
