@@ -522,6 +522,14 @@ FIT_PARAMETERS = {
 }
 
 
+def check_identification(p: dict) -> None:
+    """What an identification needs beyond :func:`check`: the sensitivities exist for
+    continuum tissue (a rigid lumen has no tissue to identify, and the lumped wall's
+    tabulated law is not differentiated)."""
+    if p["tissue"] != "continuum":
+        raise ValueError(f"identification needs tissue=continuum (got tissue={p['tissue']}): add --set tissue=continuum")
+
+
 def parameter_value(p: dict, name: str) -> float:
     """The value a run uses for ``name`` (a tissue constant left at 0 reads its set's)."""
     if name in TISSUE_CONSTANTS and not p[name] > 0:
@@ -556,8 +564,7 @@ def simulate_sensors(p: dict, pressures, fit=(), rel_step: float = 1e-4) -> dict
     pressure maximum) when a step does not converge."""
     from warpballoon.sensitivity import Perturbation, path_sensitivities
 
-    if p["tissue"] != "continuum":
-        raise ValueError("sensor sensitivities are implemented for tissue=continuum")
+    check_identification(p)
     pressures = np.asarray(pressures, float)
     mat, _, model, contact, _, _ = build(p)
     read, sensors = _sensor_reader(p, model)

@@ -83,6 +83,7 @@ def _write_sensors(path, p, pressures, strains=None, drop=None, extra=None):
     ("enumerate_float", "integer parameter"),
     ("noise", "--noise"),
     ("scan_one", "--scan"),
+    ("rigid", "tissue=continuum"),
 ])
 def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
     p = coarse()
@@ -102,6 +103,8 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
         args += ["--enumerate", "aspect=1,2"]
     if case == "noise":
         args += ["--noise", "-0.01"]
+    if case == "rigid":
+        args += ["--set", "tissue=rigid"]
     if case == "scan_one":
         args += ["--scan", "tissue_c=1000:5000:3"]
     assert main(args) == 2

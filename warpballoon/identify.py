@@ -5,7 +5,7 @@ layouts").  SI units; strains are dimensionless.
 The measured ``sensors.csv`` (as a scene writes it: ``pressure_Pa``, the perimeter strain,
 the arc sensors' strains and contact flags per load step) fixes the pressure schedule.
 A scene that supports identification provides ``FIT_PARAMETERS`` (name → physical range),
-``parameter_value(p, name)``, ``sensor_columns(p)`` and ``simulate_sensors(p, pressures,
+``parameter_value(p, name)``, ``sensor_columns(p)``, ``check_identification(p)`` and ``simulate_sensors(p, pressures,
 fit)`` (strains and their exact path derivatives, :mod:`warpballoon.sensitivity`).  The
 fit minimises ½‖s(θ) − s_meas‖² over the strain readings of every loaded step (the contact
 flags are reported, not fitted: they are not differentiable) by the trust-region
@@ -321,13 +321,8 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
     and the scene's lumped estimates of the same data.  The scene's ``max_pressure`` is the
     last pressure of the sensors file (the contact penalty is set by it).  Raises BadInput
     before any run for bad input."""
-    import json
-    import os
-    import platform
-    from datetime import datetime, timezone
-
     from .io import list_files, versions, write_json, write_table
-    from .scene import SUMMARY_FORMAT, check_parameters, prepare_folder, resolve
+    from .scene import SUMMARY_FORMAT, check_parameters, open_folder, resolve, run_record
 
     names = parse_fit(fit_text, scene)
     disc = parse_enumerate(enumerate_spec, scene, sets)
@@ -342,6 +337,10 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
     for v in candidates:  # every candidate's parameters are checked before any run
         extra = [] if v is None else [f"{disc[0]}={v}"]
         p, _ = check_parameters(scene, sets + extra)
+        try:
+            scene.check_identification(p)
+        except ValueError as exc:
+            raise BadInput(str(exc)) from None
         checked.append(p)
     p = checked[0]
     start = {n: scene.parameter_value(p, n) for n in names}
@@ -354,16 +353,10 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
     if noise > 0:
         meas = add_noise(meas, noise, seed)
     out = Path(out)
-    kept = prepare_folder(out, overwrite)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BadInput(f"cannot create the output folder {out}: {exc.strerror or exc}") from exc
+    kept = open_folder(out, overwrite)
     summary = {"format": SUMMARY_FORMAT, "scene": scene.NAME, "command": "identify", "parameters": p,
                "sensors": str(sensors), "fit": names, "noise_added": noise, "seed": seed, "versions": versions(),
-               "status": "running", "run": {"pid": os.getpid(), "host": platform.node(),
-                                            "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                                            "preexisting": kept}}
+               "status": "running", "run": run_record(kept)}
     write_json(out / "summary.json", summary)
     log = open(out / "progress.log", "w")
 

@@ -305,6 +305,23 @@ def prepare_folder(out: Path, overwrite: bool = False) -> list[str]:
     return remove_run_files(out, run.get("files"), run.get("preexisting") or [])
 
 
+def open_folder(out: Path, overwrite: bool = False) -> list[str]:
+    """:func:`prepare_folder`, then create ``out``; returns the files that stay in it."""
+    kept = prepare_folder(out, overwrite)
+    try:
+        Path(out).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BadInput(f"cannot create the output folder {out}: {exc.strerror or exc}") from exc
+    return kept
+
+
+def run_record(kept: list[str]) -> dict:
+    """The ``run`` entry of a summary.json: who writes the folder, since when, and what was
+    there before (``--overwrite`` keeps those)."""
+    return {"pid": os.getpid(), "host": platform.node(),
+            "started": datetime.now(timezone.utc).isoformat(timespec="seconds"), "preexisting": kept}
+
+
 def describe(scene) -> str:
     lines = [f"{scene.NAME}: {scene.DESCRIPTION}"]
     for p in scene.PARAMETERS:
@@ -336,15 +353,9 @@ def execute(scene, sets, out, progress: bool = True, overwrite: bool = False, al
     quiet_start(VERBOSE)
     params, estimate = check_parameters(scene, sets, allow_large)
     out = Path(out)
-    kept = prepare_folder(out, overwrite)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BadInput(f"cannot create the output folder {out}: {exc.strerror or exc}") from exc
+    kept = open_folder(out, overwrite)
     summary = {"format": SUMMARY_FORMAT, "scene": scene.NAME, "parameters": params, "versions": versions(),
-               "linear_solver": linalg.default_name(), "status": "running",
-               "run": {"pid": os.getpid(), "host": platform.node(),
-                       "started": datetime.now(timezone.utc).isoformat(timespec="seconds"), "preexisting": kept}}
+               "linear_solver": linalg.default_name(), "status": "running", "run": run_record(kept)}
     if estimate is not None:
         summary["size_estimate"] = estimate
         if progress and estimate["time_s"] > 600:
