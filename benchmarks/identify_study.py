@@ -95,9 +95,12 @@ def main() -> None:
             rec["enumerated"] = r["enumerated"]
         return rec
 
-    jobs.sort(key=lambda j: "wrinkles" not in j[0])  # the longest first
+    # two processes at a time on two cores: the plain fits in pairs, the scans and the
+    # enumeration (each on two Dask workers) one after the other
+    plain = [j for j in jobs if not j[3]]
     with ThreadPoolExecutor(2) as pool:
-        records = list(pool.map(fit, jobs))
+        records = list(pool.map(fit, plain))
+    records += [fit(j) for j in jobs if j[3]]
     (out / "study.json").write_text(json.dumps(records, indent=1))
     lines = ["| case | exit | c (rel. err, z) | k1 (rel. err, z) | aspect (rel. err, z) | rms misfit | forward runs | wall s |",
              "|---|---|---|---|---|---|---|---|"]

@@ -84,6 +84,7 @@ def _write_sensors(path, p, pressures, strains=None, drop=None, extra=None):
     ("noise", "--noise"),
     ("scan_one", "--scan"),
     ("rigid", "tissue=continuum"),
+    ("max_pressure", "last pressure"),
 ])
 def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
     p = coarse()
@@ -94,7 +95,7 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
                    drop="perimeter_strain" if case == "missing" else None, extra="bogus" if case == "extra" else None)
     fit = {"fit_unknown": "tissue_c,stiffness", "fit_discrete": "wrinkles"}.get(case, "tissue_c")
     args = ["identify", "catheter_wrinkled_lumen", "--sensors", str(sensors), "--fit", fit,
-            "--out", str(tmp_path / "out")] + [f"--set={k}={v}" for k, v in COARSE.items()]
+            "--out", str(tmp_path / "out")] + [f"--set={k}={v}" for k, v in COARSE.items() if k != "max_pressure"]
     if case == "bounds_exclude":
         args += ["--bounds", "tissue_c=5000:9000"]
     if case == "bounds_bad":
@@ -103,6 +104,8 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
         args += ["--enumerate", "aspect=1,2"]
     if case == "noise":
         args += ["--noise", "-0.01"]
+    if case == "max_pressure":
+        args += ["--set", "max_pressure=15000"]
     if case == "rigid":
         args += ["--set", "tissue=rigid"]
     if case == "scan_one":
@@ -174,3 +177,13 @@ def test_enumeration_picks_the_wrinkle_count_and_the_scan_profiles_the_amplitude
     assert [row["aspect"] for row in rec["scan"]["profile"]] == pytest.approx(list(np.geomspace(0.06e-3, 0.15e-3, 3)))
     assert abs(rec["parameters"]["aspect"]["value"] / 1e-4 - 1.0) < 1e-3
     assert abs(rec["parameters"]["tissue_c"]["value"] / true_c - 1.0) < 1e-3
+
+
+def test_prestretch_of_a_soft_matrix_with_stiff_fibres_converges():
+    """A trial point of an identification (c 630 Pa, k1 3969 Pa, k2 0.25): its last λz
+    increment failed before increments were cut back."""
+    p = resolve(sc.PARAMETERS, {"tissue": "continuum", "tissue_c": "630.376", "tissue_k1": "3969.31",
+                                "tissue_k2": "0.25", "aspect": "6.57763e-05"})
+    _, wall, radii, _ = sc.prestretched_tissue(sc._tissue_key(p))
+    assert wall.axial_stretch == p["axial_stretch"]
+    assert 0.5 * p["mean_radius"] < radii.min() < p["mean_radius"]

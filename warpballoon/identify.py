@@ -331,6 +331,11 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
     p0 = resolve(scene.PARAMETERS, sets)
     strain_cols, contact_cols = scene.sensor_columns(p0)
     meas = read_sensors(sensors, strain_cols, contact_cols)
+    if "max_pressure" in p0 and any(s.partition("=")[0].strip() == "max_pressure" for s in sets) \
+            and p0["max_pressure"] != meas.pressures[-1]:
+        raise BadInput(f"--set max_pressure={p0['max_pressure']:g} differs from the sensors file's last pressure "
+                       f"{meas.pressures[-1]:g} Pa, which is the model's max_pressure (it sets the contact penalty): "
+                       f"leave it out")
     sets = list(sets) + [f"max_pressure={float(meas.pressures[-1])!r}"]
     candidates = [None] if disc is None else disc[1]
     checked = []

@@ -47,26 +47,35 @@ def tissue_model(tm: TissueMesh, wall: UrethraWall, length: float, bulk_modulus:
 
 
 def prestretch(tm: TissueMesh, wall: UrethraWall, length: float = 1.0, bulk_modulus: float = 50e6,
-               steps: int = 4, tol: float = TISSUE_TOL) -> State:
+               steps: int = 4, tol: float = TISSUE_TOL, max_cutbacks: int = 4) -> State:
     """The tissue brought from the ex-vivo mesh to the wall's axial stretch λz with the
     lumen and outer surfaces free (no pressure; residuals against the model's pressure
     floor), in ``steps`` equal increments of λz (the paper's ramp), each by Newton from
-    the last scaled by the isotropic matrix's answer r ∝ 1/√λz.  Returns the State of :func:`tissue_model` at λz; raises RuntimeError if an
-    increment does not converge."""
+    the last scaled by the isotropic matrix's answer r ∝ 1/√λz; an increment that fails is
+    halved, at most ``max_cutbacks`` times (a soft matrix with stiff fibres).  Returns the
+    State of :func:`tissue_model` at λz; raises RuntimeError if an increment does not
+    converge."""
     x = tm.mesh.vertices.copy()
-    lz_prev = 1.0
-    for k in range(1, steps + 1):
-        lz = 1.0 + (wall.axial_stretch - 1.0) * k / steps
+    lz_prev, st = 1.0, None
+    pending = [1.0 + (wall.axial_stretch - 1.0) * k / steps for k in range(steps, 0, -1)]
+    cutbacks = 0
+    while pending:
+        lz = pending[-1]
         model = tissue_model(tm, dataclasses.replace(wall, axial_stretch=lz), length, bulk_modulus)
-        st = model.initial_state()
-        st.x = x.copy()
-        st.x[:, :2] *= np.sqrt(lz_prev / lz)
+        trial = model.initial_state()
+        trial.x = x.copy()
+        trial.x[:, :2] *= np.sqrt(lz_prev / lz)
         # soft tissue (c ≪ κ) takes up to ~60 iterations in the last increment
-        st, ok = newton_solve(model, st, Control(pressure=0.0), tol=tol, max_iter=200)
-        if not ok:
+        trial, ok = newton_solve(model, trial, Control(pressure=0.0), tol=tol, max_iter=200)
+        if ok:
+            x, lz_prev, st = trial.x, lz, trial
+            pending.pop()
+            continue
+        cutbacks += 1
+        if cutbacks > max_cutbacks:
             raise RuntimeError(f"the tissue pre-stretch did not converge at λz = {lz:.4f} "
-                               f"(residual {st.residual:.2e})")
-        x, lz_prev = st.x, lz
+                               f"(residual {trial.residual:.2e}) after {max_cutbacks} cutbacks")
+        pending.append(0.5 * (lz_prev + lz))
     return st
 
 
