@@ -180,10 +180,20 @@ def test_enumeration_picks_the_wrinkle_count_and_the_scan_profiles_the_amplitude
 
 
 def test_prestretch_of_a_soft_matrix_with_stiff_fibres_converges():
-    """A trial point of an identification (c 630 Pa, k1 3969 Pa, k2 0.25): its last λz
-    increment failed before increments were cut back."""
-    p = resolve(sc.PARAMETERS, {"tissue": "continuum", "tissue_c": "630.376", "tissue_k1": "3969.31",
-                                "tissue_k2": "0.25", "aspect": "6.57763e-05"})
-    _, wall, radii, _ = sc.prestretched_tissue(sc._tissue_key(p))
-    assert wall.axial_stretch == p["axial_stretch"]
-    assert 0.5 * p["mean_radius"] < radii.min() < p["mean_radius"]
+    """Trial points of an identification wander to a soft matrix with stiff fibres (c 400 Pa,
+    k1 3969 Pa, k2 0.25): four equal λz increments fail there (an identification lost a
+    forward run to it), halved increments converge."""
+    import dataclasses
+
+    from warpballoon import solid, vessel
+
+    p = resolve(sc.PARAMETERS, {"tissue": "continuum", "tissue_c": "400", "tissue_k1": "3969.31",
+                                "tissue_k2": "0.25", "aspect": "5e-5"})
+    wall = dataclasses.replace(sc.tissue_layers(p), inner_radius=p["mean_radius"])
+    tm = solid.tissue_sector(p["mean_radius"], p["aspect"], 12, p["dense_thickness"], p["outer_radius"],
+                             sc.sector_elements(p), 4, 12)
+    with pytest.raises(RuntimeError, match="did not converge"):
+        vessel.prestretch(tm, wall, max_cutbacks=0)
+    st = vessel.prestretch(tm, wall)
+    assert st.residual < vessel.TISSUE_TOL
+    assert 0.5 * p["mean_radius"] < vessel.lumen_radii(tm, st.x).min() < p["mean_radius"]
