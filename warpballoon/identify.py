@@ -216,7 +216,7 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
         progress(f"start: {_fmt(start)}")
     t0 = time.perf_counter()
     res = least_squares(residual, np.zeros(len(names)), jac=jacobian, bounds=(lo, hi), method="trf",
-                        x_scale=1.0, max_nfev=max_nfev, callback=callback, xtol=1e-8, ftol=1e-10, gtol=1e-10)
+                        x_scale=1.0, max_nfev=max_nfev, callback=callback, xtol=1e-8, ftol=1e-8, gtol=1e-8)
     r, j = evaluate(res.x)
     fitted = meas.strains.copy()
     if r is not None:
