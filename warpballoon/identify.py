@@ -395,7 +395,9 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
             record["reference_parameters"] = reference
         lumped = getattr(scene, "lumped_identification", None)
         if lumped is not None:
-            record["lumped_estimates"] = lumped({**p, **({disc[0]: result["chosen"]} if disc else {})},
+            # at the identified parameters: the balloon's radius follows the lumen, which they set
+            fitted = {n: v["value"] for n, v in record["parameters"].items()}
+            record["lumped_estimates"] = lumped({**p, **fitted, **({disc[0]: result["chosen"]} if disc else {})},
                                                 meas, Path(sensors), out, record)
         write_json(out / "identified.json", record)
         write_table(out / "fitted_sensors.csv", {"pressure_Pa": meas.pressures,
