@@ -249,18 +249,28 @@ def _fmt(values: dict) -> str:
 
 
 def _candidate(scene_name: str, p: dict, meas: Measurement, names: list[str], start: dict, bounds: dict,
-               max_nfev: int = 40) -> dict:
-    """One candidate's fit, on a Dask worker (no progress lines); a candidate whose fit
-    fails is returned as {"error": ...}."""
+               max_nfev: int = 40, log_path: str | None = None) -> dict:
+    """One candidate's fit, on a Dask worker, its progress lines in ``log_path``; a
+    candidate whose fit fails is returned as {"error": ...}."""
     from .cli import load_scene
     from .scene import quiet_start
 
     quiet_start(False)
     scene = load_scene(scene_name)
+    log = open(log_path, "w") if log_path else None
+
+    def say(line):
+        log.write(line + "\n")
+        log.flush()
+
     try:
-        return fit(_simulator(scene, p, meas, names), meas, names, start, bounds, progress=None, max_nfev=max_nfev)
+        return fit(_simulator(scene, p, meas, names), meas, names, start, bounds, progress=say if log else None,
+                   max_nfev=max_nfev)
     except (RuntimeError, ValueError) as exc:
         return {"error": f"{type(exc).__name__}: {exc}"}
+    finally:
+        if log:
+            log.close()
 
 
 def parse_scan(spec: str | None, names: list[str], bounds: dict) -> tuple[str, list[float]] | None:
@@ -375,13 +385,14 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
     try:
         profile = None
         if scan:
-            start, profile = _scan(scene, p, scan, meas, names, start, bnds, workers, scheduler, say, max_nfev)
+            start, profile = _scan(scene, p, scan, meas, names, start, bnds, workers, scheduler, say, max_nfev,
+                                   out / "scan")
         if disc is None:
             result = fit(_simulator(scene, p, meas, names), meas, names, start, bnds, progress=say, max_nfev=max_nfev)
             table = None
         else:
             result, table = _enumerate(scene, checked, disc, meas, names, start, bnds, workers, scheduler, say,
-                                       max_nfev)
+                                       max_nfev, out / "candidates")
         record = {k: v for k, v in result.items() if k != "fitted_strains"}
         record.update(scene=scene.NAME, sensors=str(sensors), noise_added=noise, seed=seed,
                       total_wall_time_s=time.perf_counter() - t0)
@@ -421,15 +432,20 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
         write_json(out / "summary.json", summary)
 
 
-def _fit_all(scene, jobs: dict, meas, workers, scheduler, say, max_nfev: int = 40) -> dict:
-    """Fit every job {label: (parameters, names, start, bounds)} on Dask; {label: result or None}."""
+def _fit_all(scene, jobs: dict, meas, workers, scheduler, say, max_nfev: int = 40, logs: Path | None = None) -> dict:
+    """Fit every job {label: (parameters, names, start, bounds)} on Dask, each with its
+    progress in ``logs/<label>.log``; {label: result or None}."""
     from dask.distributed import as_completed
 
     from .sweep import dask_client
 
     results = {}
+    if logs is not None:
+        logs.mkdir(exist_ok=True)
     with dask_client(workers, scheduler) as client:
-        futures = {client.submit(_candidate, scene.NAME, q, meas, nm, st, bd, max_nfev, pure=False): label
+        futures = {client.submit(_candidate, scene.NAME, q, meas, nm, st, bd, max_nfev,
+                                 None if logs is None else str(logs / (label.replace(" = ", "_") + ".log")),
+                                 pure=False): label
                    for label, (q, nm, st, bd) in jobs.items()}
         for fut in as_completed(futures):
             label = futures[fut]
@@ -447,12 +463,12 @@ def _fit_all(scene, jobs: dict, meas, workers, scheduler, say, max_nfev: int = 4
     return results
 
 
-def _enumerate(scene, checked, disc, meas, names, start, bounds, workers, scheduler, say, max_nfev):
+def _enumerate(scene, checked, disc, meas, names, start, bounds, workers, scheduler, say, max_nfev, logs):
     """Fit every candidate of the discrete parameter; the one with the smallest misfit wins."""
     name, cands = disc
     say(f"fitting {len(cands)} candidates of {name} ({', '.join(map(str, cands))}) on {workers} workers")
     res = _fit_all(scene, {f"{name} = {v}": (q, names, start, bounds) for v, q in zip(cands, checked)}, meas,
-                   workers, scheduler, say, max_nfev)
+                   workers, scheduler, say, max_nfev, logs)
     results = {v: res[f"{name} = {v}"] for v in cands}
     ok = {v: r for v, r in results.items() if r is not None}
     if not ok:
@@ -464,7 +480,7 @@ def _enumerate(scene, checked, disc, meas, names, start, bounds, workers, schedu
     return {**ok[best], "chosen": best}, table
 
 
-def _scan(scene, p, scan, meas, names, start, bounds, workers, scheduler, say, max_nfev):
+def _scan(scene, p, scan, meas, names, start, bounds, workers, scheduler, say, max_nfev, logs):
     """The profile over the scanned parameter: the others fitted with it held at each value
     (at most 10 forward runs each); returns the start of the full fit and the profile."""
     name, values = scan
@@ -472,7 +488,7 @@ def _scan(scene, p, scan, meas, names, start, bounds, workers, scheduler, say, m
     say(f"scanning {name} over {', '.join(f'{v:.4g}' for v in values)} (fitting {', '.join(rest)} at each)")
     jobs = {f"{name} = {v:.6g}": ({**p, name: v}, rest, {n: start[n] for n in rest}, {n: bounds[n] for n in rest})
             for v in values}
-    res = _fit_all(scene, jobs, meas, workers, scheduler, say, min(max_nfev, 10))
+    res = _fit_all(scene, jobs, meas, workers, scheduler, say, min(max_nfev, 10), logs)
     found = [res[label] for label in jobs]
     profile = [{name: v, "rms_misfit": None if r is None else r["rms_misfit"],
                 **({} if r is None else {n: r["parameters"][n]["value"] for n in rest})}
