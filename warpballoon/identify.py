@@ -396,11 +396,15 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
         record = {k: v for k, v in result.items() if k != "fitted_strains"}
         record.update(scene=scene.NAME, sensors=str(sensors), noise_added=noise, seed=seed,
                       total_wall_time_s=time.perf_counter() - t0)
+        total = record["forward_runs"]
         if profile is not None:
             record["scan"] = {"parameter": scan[0], "profile": profile}
+            total += sum(row["forward_runs"] or 0 for row in profile)
         if table is not None:
             record["enumerated"] = {"parameter": disc[0], "candidates": table,
                                     "chosen": result["chosen"]}
+            total = sum(row["forward_runs"] or 0 for row in table)
+        record["total_forward_runs"] = total
         reference = _reference_parameters(Path(sensors), names + ([disc[0]] if disc else []), scene)
         if reference:
             record["reference_parameters"] = reference
@@ -416,7 +420,7 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
                                                     for k, c in enumerate(meas.strain_columns)}})
         plot_fit(out / "fit.png", meas, result["fitted_strains"], record)
         say(f"identified: {_fmt({n: record['parameters'][n]['value'] for n in names})} "
-            f"(rms misfit {record['rms_misfit']:.3e}, {record['forward_runs']} forward runs, "
+            f"(rms misfit {record['rms_misfit']:.3e}, {record['total_forward_runs']} forward runs in all, "
             f"{record['total_wall_time_s']:.0f} s)")
         summary["status"] = "ok"
         return record
@@ -475,6 +479,7 @@ def _enumerate(scene, checked, disc, meas, names, start, bounds, workers, schedu
         raise RuntimeError(f"every candidate of {name} failed")
     best = min(ok, key=lambda v: ok[v]["rms_misfit"])
     table = [{name: v, "rms_misfit": None if results[v] is None else results[v]["rms_misfit"],
+              "forward_runs": None if results[v] is None else results[v]["forward_runs"],
               **({} if results[v] is None else {n: results[v]["parameters"][n]["value"] for n in names})}
              for v in cands]
     return {**ok[best], "chosen": best}, table
@@ -491,6 +496,7 @@ def _scan(scene, p, scan, meas, names, start, bounds, workers, scheduler, say, m
     res = _fit_all(scene, jobs, meas, workers, scheduler, say, min(max_nfev, 10), logs)
     found = [res[label] for label in jobs]
     profile = [{name: v, "rms_misfit": None if r is None else r["rms_misfit"],
+                "forward_runs": None if r is None else r["forward_runs"],
                 **({} if r is None else {n: r["parameters"][n]["value"] for n in rest})}
                for v, r in zip(values, found)]
     ok = [row for row in profile if row["rms_misfit"] is not None]
