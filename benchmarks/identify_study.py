@@ -89,7 +89,7 @@ def main() -> None:
                         "standard_error": r["parameters"][n]["standard_error"],
                         "z": (r["parameters"][n]["value"] - truth[n]) / r["parameters"][n]["standard_error"]
                         if r["parameters"][n]["standard_error"] > 0 else None} for n in FIT})
-        rec.update(rms_misfit=r["rms_misfit"], noise_level=r["noise_level"], forward_runs=r["forward_runs"],
+        rec.update(rms_misfit=r["rms_misfit"], noise_level=r["noise_level"], forward_runs=r.get("total_forward_runs", r["forward_runs"]),
                    iterations=r["iterations"], lumped=r.get("lumped_estimates"))
         if "enumerated" in r:
             rec["enumerated"] = r["enumerated"]

@@ -134,3 +134,27 @@ def test_ctrl_c_of_a_sweep_prints_one_line(tmp_path):
 def test_values_that_would_share_a_folder_are_refused(tmp_path):
     with pytest.raises(ValueError, match="same folder name"):
         sweep("catheter_wrinkled_lumen", ["tissue_set=sample 1,sample_1"], tmp_path, QUICK, progress=False)
+
+
+def test_a_local_cluster_beside_another_one_says_nothing():
+    """A second sweep or identification running at the same time: the scheduler's HTTP
+    server used to take port 8787 and warn when another cluster held it."""
+    import socket
+    import warnings
+
+    from warpballoon.sweep import dask_client
+
+    held = socket.socket()
+    try:
+        held.bind(("", 8787))
+        held.listen(1)
+    except OSError:  # already held by someone else: just as good
+        pass
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            with dask_client(1) as client:
+                assert client.submit(sum, [1, 2]).result() == 3
+        assert not [w for w in caught if "already in use" in str(w.message)]
+    finally:
+        held.close()

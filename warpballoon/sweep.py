@@ -170,7 +170,9 @@ def dask_client(workers: int = 2, scheduler: str | None = None, retries: int = 1
         os.environ.setdefault("PYTHONWARNINGS", "ignore::UserWarning:multiprocessing.resource_tracker")
         # a worker that dies takes its run with it: reschedule that run once, as for a raise
         with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            # ":0": a free port for the scheduler's HTTP server; the default takes 8787 and
+            # warns when another cluster (a second sweep or identification) holds it
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                                    silence_logs=logging.CRITICAL, preload=["warpballoon.sweep"])
         client = Client(cluster)
     else:
