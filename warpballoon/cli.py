@@ -172,8 +172,8 @@ def _identify(a) -> int:
     from .identify import identify
 
     _scene.quiet_start(a.verbose)
-    if a.max_runs < 2 or a.workers < 1:
-        raise BadInput("--max-runs must be >= 2 and --workers >= 1")
+    if a.max_runs < 2 or a.workers < 1 or a.seed < 0:
+        raise BadInput("--max-runs must be >= 2, --workers >= 1 and --seed >= 0")
     try:
         record = identify(load_scene(a.scene), a.sensors, a.fit, a.set, a.out, a.bounds, a.enumerate, a.noise,
                           a.seed, a.workers, a.scheduler, a.overwrite, not a.no_progress, a.max_runs, a.scan)
