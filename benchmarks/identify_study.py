@@ -1,6 +1,6 @@
 """The identification study of issue 12, end to end through the command line: synthetic
 sensors from the catheter scene (12 wrinkles, 0.5 µm, continuum tissue, 0–3 kPa) for the
-average set, sample 1 and a set of our own; tissue_c, tissue_k1 and aspect fitted from
+average set, sample 1 and two sets of our own (one fibre-dominated); tissue_c, tissue_k1 and aspect fitted from
 0.5× and 2× their values (2×: with a profile scan of aspect first), clean and with 1 %
 strain noise (σ = 0.01, seeded, from 0.5×); the wrinkle count picked out of 8, 10, 12, 14, 16
 (from 0.5×).  Two commands at a time (two cores).  Prints JSON (one record per
@@ -25,8 +25,11 @@ DATA = ["tissue=continuum", "thickness=0.5e-6", "wrinkles=12", "max_pressure=300
 SETS = {  # name: extra --set of the synthetic run, and the truth of the fitted parameters
     "average": ([], {"tissue_c": 3573.5, "tissue_k1": 1596.6, "aspect": 1e-4}),
     "sample1": (["tissue_set=sample1"], {"tissue_c": 6116.4, "tissue_k1": 2776.3, "aspect": 1e-4}),
+    # fibre-dominated (k1 > c): from 0.5× the local fit falls into the second valley
     "own": (["tissue_c=2500", "tissue_k1=4000", "tissue_k2=0.25", "aspect=0.12e-3"],
             {"tissue_c": 2500.0, "tissue_k1": 4000.0, "aspect": 1.2e-4}),
+    "own2": (["tissue_c=5000", "tissue_k1=1200", "tissue_k2=0.2", "aspect=0.08e-3"],
+             {"tissue_c": 5000.0, "tissue_k1": 1200.0, "aspect": 0.8e-4}),
 }
 FIT = ("tissue_c", "tissue_k1", "aspect")
 # from twice the true amplitude a local fit stalls in a second valley (deeper folds, stiffer
