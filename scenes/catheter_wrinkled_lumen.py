@@ -427,8 +427,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     tissue_vtu = VTUSeries(out / "vtu_tissue", lumen.quads, "quad") if p["vtu"] and continuum else None
     rows, sections = [], {}
     render_at = sorted(p["render_at"])
-    sensors = StrainSensors(model.mesh.vertices, ring, p["sensor_angles"], p["sensor_width"],
-                            np.degrees(solid.sector_angle(p["wrinkles"])))
+    sensors = _sensors(p, model)
     sensor_writer = ObservablesCSV(out / "sensors.csv")
     bar = tqdm(total=len(loads) + 1, desc=f"{NAME} lumen", disable=not progress, leave=False)
 
@@ -543,13 +542,15 @@ def sensor_columns(p: dict) -> tuple[list[str], list[str]]:
     return strains, [f"sensor_{a:g}deg_contact" for a in p["sensor_angles"]]
 
 
-def _sensor_reader(p: dict, model: Model):
-    ring = model.body().mesh.node_sets["end_0"]
-    sensors = StrainSensors(model.mesh.vertices, ring, p["sensor_angles"], p["sensor_width"],
-                            np.degrees(solid.sector_angle(p["wrinkles"])))
-    names = sensor_columns(p)[0]
-    no_touch = np.zeros(model.n_nodes, bool)
-    return lambda x: np.array([sensors.read(x, no_touch)[k] for k in names]), sensors
+def _sensors(p: dict, model: Model) -> StrainSensors:
+    return StrainSensors(model.mesh.vertices, model.body().mesh.node_sets["end_0"], p["sensor_angles"],
+                         p["sensor_width"], np.degrees(solid.sector_angle(p["wrinkles"])))
+
+
+def _readings(columns: tuple, sensors: StrainSensors, x: np.ndarray, touching: np.ndarray):
+    """The strain and the contact readings at positions x, in ``columns``' order."""
+    row = sensors.read(x, touching)
+    return tuple(np.array([row[c] for c in cols], float) for cols in columns)
 
 
 def simulate_sensors(p: dict, pressures, fit=(), rel_step: float = 1e-4) -> dict:
@@ -567,24 +568,28 @@ def simulate_sensors(p: dict, pressures, fit=(), rel_step: float = 1e-4) -> dict
     check_identification(p)
     pressures = np.asarray(pressures, float)
     mat, _, model, contact, _, _ = build(p)
-    read, sensors = _sensor_reader(p, model)
+    columns = sensor_columns(p)
+    no_touch = np.zeros(model.n_nodes, bool)
+
+    def strain_reader(m: Model):
+        sensors = _sensors(p, m)
+        return lambda x: _readings(columns, sensors, x, no_touch)[0]
+
     perts = []
     for name in fit:
         v = parameter_value(p, name)
         h = rel_step * abs(v)
-        models = [build({**p, name: v + s * h})[2] for s in (1.0, -1.0)]
-        perts.append(Perturbation(name, h, models[0], models[1], _sensor_reader(p, models[0])[0],
-                                  _sensor_reader(p, models[1])[0]))
-    strains = np.zeros((len(pressures), len(sensor_columns(p)[0])))
+        plus, minus = (build({**p, name: v + s * h})[2] for s in (1.0, -1.0))
+        perts.append(Perturbation(name, h, plus, minus, strain_reader(plus), strain_reader(minus)))
+    sensors = _sensors(p, model)
+    strains = np.zeros((len(pressures), len(columns[0])))
     jac = np.zeros(strains.shape + (len(fit),))
-    contacts = np.zeros((len(pressures), len(p["sensor_angles"])))
+    contacts = np.zeros((len(pressures), len(columns[1])))
     loaded = np.flatnonzero(pressures > 0)
 
     def on_step(k, s):
         i = loaded[k]
-        strains[i] = read(s.x)
-        touch = sensors.read(s.x, nodal_gaps(model, contact, s.x) < 0.0)
-        contacts[i] = [touch[c] for c in sensor_columns(p)[1]]
+        strains[i], contacts[i] = _readings(columns, sensors, s.x, nodal_gaps(model, contact, s.x) < 0.0)
         if perts:
             jac[i] = path_sensitivities(model, s, perts)
 
@@ -592,7 +597,7 @@ def simulate_sensors(p: dict, pressures, fit=(), rel_step: float = 1e-4) -> dict
     guess = start_guess(model, mat, p, pressures[loaded[0]], limit=0.5 * p["distance"], state=vessel.start(model, x_pre))
     continuation(model, guess, "pressure", pressures[loaded], relax_iter=2000, max_iter=CONTINUUM_NEWTON_ITER,
                  on_step=on_step, tol=vessel.TISSUE_TOL)
-    return {"strains": strains, "jacobian": jac, "contacts": contacts, "columns": sensor_columns(p)[0]}
+    return {"strains": strains, "jacobian": jac, "contacts": contacts, "columns": columns[0]}
 
 
 def lumped_identification(p: dict, meas, sensors_path: Path, out: Path, record: dict) -> dict:
@@ -604,7 +609,7 @@ def lumped_identification(p: dict, meas, sensors_path: Path, out: Path, record: 
     Young's modulus 3·2c and wrinkle depth 2·aspect."""
     import csv
 
-    mat, free = Ogden(p["mu"], p["alpha"]), build(p)[1]
+    mat, free = build(p)[:2]
     loaded = meas.pressures[meas.loaded]
     free_rows = run_free(p, mat, free, loaded, out, False)
     baf = {}

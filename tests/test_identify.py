@@ -96,20 +96,10 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
     fit = {"fit_unknown": "tissue_c,stiffness", "fit_discrete": "wrinkles"}.get(case, "tissue_c")
     args = ["identify", "catheter_wrinkled_lumen", "--sensors", str(sensors), "--fit", fit,
             "--out", str(tmp_path / "out")] + [f"--set={k}={v}" for k, v in COARSE.items() if k != "max_pressure"]
-    if case == "bounds_exclude":
-        args += ["--bounds", "tissue_c=5000:9000"]
-    if case == "bounds_bad":
-        args += ["--bounds", "tissue_c=5000"]
-    if case == "enumerate_float":
-        args += ["--enumerate", "aspect=1,2"]
-    if case == "noise":
-        args += ["--noise", "-0.01"]
-    if case == "max_pressure":
-        args += ["--set", "max_pressure=15000"]
-    if case == "rigid":
-        args += ["--set", "tissue=rigid"]
-    if case == "scan_one":
-        args += ["--scan", "tissue_c=1000:5000:3"]
+    args += {"bounds_exclude": ["--bounds", "tissue_c=5000:9000"], "bounds_bad": ["--bounds", "tissue_c=5000"],
+             "enumerate_float": ["--enumerate", "aspect=1,2"], "noise": ["--noise", "-0.01"],
+             "max_pressure": ["--set", "max_pressure=15000"], "rigid": ["--set", "tissue=rigid"],
+             "scan_one": ["--scan", "tissue_c=1000:5000:3"]}.get(case, [])
     assert main(args) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()

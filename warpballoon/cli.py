@@ -179,8 +179,6 @@ def _identify(a) -> int:
                           a.seed, a.workers, a.scheduler, a.overwrite, not a.no_progress, a.max_runs, a.scan)
     except BadInput:
         raise
-    except KeyboardInterrupt:
-        raise
     except Exception as exc:  # the run started: its folder says what happened
         print(f"error: identification failed: {type(exc).__name__}: {exc} (see {a.out}/summary.json)",
               file=sys.stderr)

@@ -160,8 +160,9 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
         progress: Callable[[str], None] | None = print, max_nfev: int = 40) -> dict:
     """Least-squares fit of the strain readings.  ``simulate(values) -> (strains (S, m),
     jacobian (S, m, k))`` at the parameter values (dict).  Returns the result record (see
-    the module notes) with the fitted strains (S, m) under ``fitted_strains``; a forward run that fails at a trial point makes that point's misfit
-    infinite, so the trust region shrinks away from it."""
+    the module notes) with the fitted strains (S, m) under ``fitted_strains``; a forward
+    run that fails at a trial point makes that point's misfit huge, so the trust region
+    shrinks away from it."""
     # the unknowns are u = ln(θ/θ₀): the positive parameters span decades, and a factor of
     # two off is the same distance whichever way and whatever the unit
     theta0 = np.array([start[n] for n in names], float)
@@ -170,6 +171,7 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
         hi = np.log(np.array([bounds[n][1] for n in names]) / theta0)
     to_theta = lambda u: theta0 * np.exp(u)  # noqa: E731
     rows = meas.loaded
+    n_res = int(rows.sum()) * meas.strains.shape[1]
     cache: dict = {}
     log = {"forward_runs": 0, "forward_s": 0.0, "iterations": 0, "failed_runs": 0, "history": []}
 
@@ -195,16 +197,16 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
 
     def residual(u):
         r, _ = evaluate(u)
-        return np.full(int(rows.sum()) * meas.strains.shape[1], 1e3) if r is None else r
+        return np.full(n_res, 1e3) if r is None else r
 
     def jacobian(u):
         r, j = evaluate(u)
-        return np.zeros((int(rows.sum()) * meas.strains.shape[1], len(names))) if j is None else j
+        return np.zeros((n_res, len(names))) if j is None else j
 
     def callback(intermediate_result):
         log["iterations"] += 1
         u = intermediate_result.x
-        rms = math.sqrt(2.0 * intermediate_result.cost / max(1, len(residual(u))))
+        rms = math.sqrt(2.0 * intermediate_result.cost / n_res)
         log["history"].append({"iteration": log["iterations"], "rms_misfit": rms,
                                **dict(zip(names, to_theta(u).tolist()))})
         if progress:
@@ -218,12 +220,10 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
     res = least_squares(residual, np.zeros(len(names)), jac=jacobian, bounds=(lo, hi), method="trf",
                         x_scale=1.0, max_nfev=max_nfev, callback=callback, xtol=1e-8, ftol=1e-8, gtol=1e-8)
     r, j = evaluate(res.x)
-    fitted = meas.strains.copy()
-    if r is not None:
-        fitted[rows] = r.reshape(-1, meas.strains.shape[1]) + meas.strains[rows]
-        fitted[~rows] = 0.0
     if r is None:
         raise RuntimeError("the forward run failed at the final parameters")
+    fitted = np.zeros_like(meas.strains)  # the unloaded rows read the reference, 0
+    fitted[rows] = r.reshape(-1, meas.strains.shape[1]) + meas.strains[rows]
     n, k = len(r), len(names)
     ssr = float(r @ r)
     s2 = ssr / max(1, n - k)

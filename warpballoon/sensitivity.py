@@ -103,7 +103,5 @@ def reading_derivative(pert: Perturbation, x: np.ndarray, dx: np.ndarray) -> np.
 
 def path_sensitivities(model: Model, state: State, perts: list[Perturbation], solver=None) -> np.ndarray:
     """dy/dθ (m readings, k parameters) at one converged step."""
-    if not perts:
-        return np.zeros((0, 0))
     dx = state_derivatives(model, state, perts, solver)
     return np.column_stack([reading_derivative(p, state.x, d) for p, d in zip(perts, dx)])
