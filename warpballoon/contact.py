@@ -300,6 +300,35 @@ class ContactTerm(Term):
         h["normal_force"] = fn
         return ContactHistory(**h), changed
 
+    # ---- predictor ----------------------------------------------------------------------
+    def correct_prediction(self, before, load_before, last, load_last, guess, load):
+        """Where the contact edge will be: a membrane meets a smooth surface tangentially,
+        so near the edge the gap grows as the square of the distance from it, and the
+        square root of a free node's gap falls linearly as the edge advances.  A secant
+        extrapolation of the gap itself (of the positions) puts every node near the edge
+        into contact too early; Newton, whose stiff penalty springs hold an over-predicted
+        patch flat, then releases it about one ring of nodes per iteration (the iterations
+        grew with the mesh).  Here the nodes free at both converged states get the gap
+        (√g_last + s (√g_last − √g_before))², s = (load − load_last)/(load_last −
+        load_before), where that is positive, and otherwise the penetration of the nodes
+        that touched during the last step (the typical penalty depth of a new contact).
+        Nodes in contact at the last state keep the secant prediction."""
+        g_a, _ = self.collider.query(before[self.nodes_np], load_before)
+        g_b, _ = self.collider.query(last[self.nodes_np], load_last)
+        g, n = self.collider.query(guess[self.nodes_np], load)
+        free = (g_a > 0.0) & (g_b > 0.0)
+        s = (load - load_last) / (load_last - load_before)
+        root = np.sqrt(np.where(free, g_b, 0.0)) * (1.0 + s) - s * np.sqrt(np.where(free, g_a, 0.0))
+        touching = free & (root <= 0.0)
+        lifting = free & (root > 0.0) & (g <= 0.0)
+        if not (touching.any() or lifting.any()):
+            return None
+        new = (g_a > 0.0) & (g_b < 0.0)
+        depth = np.median(g_b[new]) if new.any() else (np.median(g_b[g_b < 0.0]) if np.any(g_b < 0.0) else 0.0)
+        target = np.where(touching, depth, root * root)
+        moved = touching | lifting
+        return self.nodes_np[moved], ((target - g)[moved])[:, None] * n[moved]
+
     # ---- energy terms ---------------------------------------------------------------
     def _inputs(self, x, control, history: ContactHistory):
         dev = history.device_arrays(self)

@@ -79,14 +79,21 @@ class PardisoSolver:
     def __init__(self):
         import pypardiso
 
+        # MKL's OpenMP workers spin for 200 ms after each call by default, and take the
+        # second core from the threaded membrane kernels that run between factorizations:
+        # 10 ms (plates n = 160, contact phase: 6.2 s → 5.6 s; the same at n = 40).  It must
+        # be set before MKL starts its threads; a value the user set is kept.
+        os.environ.setdefault("KMP_BLOCKTIME", "10")
         # pypardiso otherwise searches all of sys.prefix recursively for MKL (1 s or more)
         found = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt*")), key=len)
         if found:
             os.environ.setdefault("PYPARDISO_MKL_RT", found[0])
         self._p = pypardiso.PyPardisoSolver(mtype=-2)
         # user-set parameters: METIS nested dissection, iterative refinement only after
-        # perturbed pivots, pivot perturbation 1e-8, no scaling or matching, Bunch–Kaufman
-        for i, v in ((1, 1), (2, 2), (8, 0), (10, 8), (11, 0), (12, 0), (13, 0), (21, 1)):
+        # perturbed pivots, pivot perturbation 1e-8, no scaling or matching, Bunch–Kaufman,
+        # the two-level parallel factorization (n = 160 plates tangent, 2 threads: 43 ms
+        # against 52 ms for the one-level; the same at n = 40)
+        for i, v in ((1, 1), (2, 2), (8, 0), (10, 8), (11, 0), (12, 0), (13, 0), (21, 1), (24, 1)):
             self._p.set_iparm(i, v)
         self._pattern = None
         self._upper = None

@@ -354,7 +354,19 @@ def reference_basis(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
 
 
 def reference_frames(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse reference edge matrices D⁻¹ (m, 2, 2) and reference areas A0 (m,), m²."""
+    """Inverse reference edge matrices D⁻¹ (m, 2, 2) and reference areas A0 (m,), m²
+    (kept on the mesh while its vertices and triangles stay the same: observables ask for
+    them at every step)."""
+    key = (hash(mesh.vertices.tobytes()), hash(mesh.triangles.tobytes()))
+    cached = mesh.__dict__.get("_reference_frames")
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    frames = _reference_frames(mesh)
+    mesh.__dict__["_reference_frames"] = (key, frames)
+    return frames
+
+
+def _reference_frames(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     x, t = mesh.vertices, mesh.triangles
     e1 = x[t[:, 1]] - x[t[:, 0]]
     e2 = x[t[:, 2]] - x[t[:, 0]]
@@ -373,8 +385,10 @@ def principal_stretches(mesh: Mesh, x: np.ndarray, dinv: np.ndarray) -> np.ndarr
     ds = np.stack([x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]]], axis=2)
     f = ds @ dinv
     c = np.transpose(f, (0, 2, 1)) @ f
-    ev = np.linalg.eigvalsh(c)
-    return np.sqrt(np.maximum(ev[:, ::-1], 0.0))
+    # eigenvalues of the 2×2 right Cauchy–Green tensors in closed form
+    mean = 0.5 * (c[:, 0, 0] + c[:, 1, 1])
+    radius = np.hypot(0.5 * (c[:, 0, 0] - c[:, 1, 1]), c[:, 0, 1])
+    return np.sqrt(np.maximum(np.stack([mean + radius, mean - radius], 1), 0.0))
 
 
 class MembraneTerm(Term):

@@ -110,6 +110,13 @@ class Term:
     def commit(self, x: np.ndarray, control: Control, history) -> tuple[Any, float]:
         return history, 0.0
 
+    def correct_prediction(self, before: np.ndarray, load_before: float, last: np.ndarray, load_last: float,
+                           guess: np.ndarray, load: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """A correction to the secant prediction ``guess`` of the positions at ``load``,
+        extrapolated from the converged positions ``before`` and ``last`` (at their loads):
+        (nodes, displacements (k, 3), m), or None for none."""
+        return None
+
 
 @dataclass(frozen=True)
 class Body:
@@ -366,6 +373,18 @@ class Model:
             change = max(change, c)
         return new, change
 
+    def correct_prediction(self, before: "State", last: "State", guess: np.ndarray, load: float) -> np.ndarray:
+        """``guess`` (a secant prediction of the positions at ``load`` from the converged
+        states ``before`` and ``last``) with every term's correction added along the
+        admissible motions."""
+        x = guess.copy()
+        for t in self.terms:
+            fix = t.correct_prediction(before.x, before.load, last.x, last.load, guess, load)
+            if fix is not None:
+                nodes, dx = fix
+                x[nodes] += np.einsum("nij,nj->ni", self.bc.proj[nodes], dx)
+        return x
+
     # ---- sparse Hessian (Newton) -------------------------------------------------
     def assemble(self, blocks: np.ndarray, nodes: np.ndarray) -> sp.csr_matrix:
         """Sum per-element blocks (m, 3k, 3k) over element nodes (m, k) into a CSR matrix."""
@@ -428,13 +447,17 @@ def _reduction_plan(node_sets: list[np.ndarray], t: sp.csr_matrix):
     cnt = np.diff(t.indptr)
     lc, rc = cnt[rows], cnt[cols]
     pairs = lc * rc
-    entry = np.repeat(np.arange(len(rows)), pairs)
-    # position of each pair within its entry: left index = q // rc, right index = q % rc
-    start = np.repeat(np.cumsum(pairs) - pairs, pairs)
-    q = np.arange(len(entry)) - start
-    rce = rc[entry]
-    li = t.indptr[rows[entry]] + q // rce
-    ri = t.indptr[cols[entry]] + q % rce
+    if pairs.max(initial=0) <= 1:  # T diagonal (free nodes, axis-aligned planes): one pair or none
+        entry = np.flatnonzero(pairs)
+        li, ri = t.indptr[rows[entry]], t.indptr[cols[entry]]
+    else:
+        entry = np.repeat(np.arange(len(rows)), pairs)
+        # position of each pair within its entry: left index = q // rc, right index = q % rc
+        start = np.repeat(np.cumsum(pairs) - pairs, pairs)
+        q = np.arange(len(entry)) - start
+        rce = rc[entry]
+        li = t.indptr[rows[entry]] + q // rce
+        ri = t.indptr[cols[entry]] + q % rce
     r = t.shape[1]
     a, b = t.indices[li].astype(np.int64), t.indices[ri].astype(np.int64)
     upper = a <= b

@@ -175,14 +175,16 @@ def snap_through(stepper: "Stepper", before: State, new: State, factor: float = 
     return None
 
 
-def _predict(prev: list[State], load: float) -> State | None:
+def _predict(model: Model, prev: list[State], load: float) -> State | None:
+    """The secant extrapolation of the last two converged states to ``load``, with the
+    terms' corrections (where contact begins: :meth:`Model.correct_prediction`)."""
     if len(prev) < 2 or prev[-1].load == prev[-2].load:
         return None
     a, b = prev[-2], prev[-1]
     s = (load - b.load) / (b.load - a.load)
     guess = b.copy()
     guess.extra["predicted"] = True
-    guess.x = b.x + s * (b.x - a.x)
+    guess.x = model.correct_prediction(a, b, b.x + s * (b.x - a.x), load)
     guess.pressure = b.pressure + s * (b.pressure - a.pressure)
     return guess
 
@@ -254,7 +256,7 @@ def _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, tot
         cutbacks = discarded = fallbacks = 0
         while pending:
             load = pending[-1]
-            guess = _predict(history, load) or current
+            guess = _predict(model, history, load) or current
             new, ok = stepper.solve(guess, step_control(control, load, guess, gas))
             fallbacks += new.extra.get("fire_fallbacks", 0)
             if not ok and guess is not current:

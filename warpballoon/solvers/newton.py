@@ -19,6 +19,12 @@ wherever Π is flat to rounding, by an Armijo test on the squared scaled residua
 scale fixed for the solve).  A step that lowers the largest nodal residual — the
 convergence measure — is accepted too (a filter of the two).  A step that no
 backtracking makes acceptable raises a Levenberg–Marquardt shift of the tangent.
+
+Chord steps: once a full step has cut the error a hundredfold (the quadratic basin), the
+next step first reuses the tangent already factorized; with e the error, it contracts by
+about e_previous · e / e_previous² = e / e_previous as well, so the closing iteration of
+a step (typically 1e-5 → 1e-10) needs neither a new Hessian nor a factorization.  It is
+kept only if it halves the error; otherwise the iteration goes on with a fresh tangent.
 """
 
 from __future__ import annotations
@@ -31,6 +37,8 @@ from .. import linalg
 from ..model import Control, Model, State
 
 ARMIJO = 1e-4
+CHORD_BASIN = 1e-2  # a full step that cut the error by this factor or more allows chord steps
+CHORD_RATE = 0.1    # a chord step is kept while it cuts the error by this factor or more
 
 
 def force_scale(model: Model, x: np.ndarray, pressure: float) -> float:
@@ -52,11 +60,12 @@ class NewtonStats:
 
     def __init__(self):
         self.forces = self.hessian = self.factorize = self.solve = 0.0
-        self.factorizations = self.iterations = 0
+        self.factorizations = self.iterations = self.chord_steps = 0
 
     def as_dict(self) -> dict:
-        return {"iterations": self.iterations, "factorizations": self.factorizations, "forces_s": self.forces,
-                "hessian_s": self.hessian, "factorize_s": self.factorize, "solve_s": self.solve}
+        return {"iterations": self.iterations, "factorizations": self.factorizations,
+                "chord_steps": self.chord_steps, "forces_s": self.forces, "hessian_s": self.hessian,
+                "factorize_s": self.factorize, "solve_s": self.solve}
 
 
 def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1e-8, max_iter: int = 60,
@@ -114,12 +123,38 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
             merit += (c / v_target) ** 2
         return f, c, err, merit, energy
 
+    def bordered_step(fr, c, b):
+        t0 = time.perf_counter()
+        if mode != "pressure":
+            dq, dp = linalg.solve_bordered(solver, b, slope(p), fr, c)
+        else:
+            dq, dp = solver.solve(fr), 0.0
+        stats.solve += time.perf_counter() - t0
+        return dq, dp
+
     f, c, err, merit, energy = measure(x, p)
     it = 0
+    chord = False  # whether the factorized tangent may serve the next step
     for it in range(1, max_iter + 1):
         if err < tol:
             it -= 1
             break
+        if chord:
+            fr = tt @ f.ravel()
+            b = tt @ model.volume_gradient(x).ravel() if mode != "pressure" else None
+            try:
+                dq, dp = bordered_step(fr, c, b)
+            except linalg.SingularMatrix:
+                dq = None
+            if dq is not None and np.all(np.isfinite(dq)) and np.isfinite(dp):
+                x_try, p_try = x + (t @ dq).reshape(-1, 3), p + dp
+                f_try, c_try, err_try, merit_try, energy_try = measure(x_try, p_try)
+                if err_try <= CHORD_RATE * err:
+                    stats.iterations += 1
+                    stats.chord_steps += 1
+                    x, p, f, c, err, merit, energy = x_try, p_try, f_try, c_try, err_try, merit_try, energy_try
+                    continue
+            chord = False
         t0 = time.perf_counter()
         a = model.reduced_hessian(x, control.at(pressure=p), history)
         stats.hessian += time.perf_counter() - t0
@@ -134,7 +169,7 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
             # the damping has a floor: nodes held only by slack or wrinkled (tension-field)
             # elements have a near-zero diagonal, and a purely proportional shift would
             # leave their motion undamped (the first pre-inflation step then stalls)
-            a_s = a
+            a_s, used_shift = a, shift
             if shift != 0.0:  # on the stored diagonal, so the sparsity pattern stays
                 a_s = a.copy()
                 a_s.data[on_diag] += shift * np.maximum(diag, 1e-2 * diag.mean())
@@ -144,12 +179,7 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
                 solver.factorize(a_s)
                 stats.factorize += time.perf_counter() - t0
                 stats.factorizations += 1
-                t0 = time.perf_counter()
-                if mode != "pressure":
-                    dq, dp = linalg.solve_bordered(solver, b, slope(p), fr, c)
-                else:
-                    dq, dp = solver.solve(fr), 0.0
-                stats.solve += time.perf_counter() - t0
+                dq, dp = bordered_step(fr, c, b if mode != "pressure" else None)
             except linalg.SingularMatrix:
                 dq = None
             if dq is not None and np.all(np.isfinite(dq)) and np.isfinite(dp):
@@ -188,6 +218,7 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
             shift = 1e-4 if shift == 0.0 else shift * 10.0
         if not accepted:
             break
+        chord = step == 1.0 and used_shift == 0.0 and err_try <= CHORD_BASIN * err
         x, p, f, c, err, merit, energy = x_try, p_try, f_try, c_try, err_try, merit_try, energy_try
     st.x = x
     st.pressure = p
