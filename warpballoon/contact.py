@@ -62,11 +62,12 @@ def wall_stiffness(delta: wp.float64, q: wp.array(dtype=wp.float64), step: wp.fl
 @wp.func
 def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, no_slip: int,
                 anchored: int, anchor: wp.vec3d, anchor_n: wp.vec3d, law_q: wp.array(dtype=wp.float64),
-                law_psi: wp.array(dtype=wp.float64), law_step: wp.float64):
+                law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64):
     """Contact energy of one node and its gradient ∂E/∂p.
 
-    Rigid collider: penalty ½ k d² with k the nodal stiffness.  Compliant wall (a law
-    table with more than one sample): k is the node's area and the energy k Ψ(−d).
+    Rigid collider: penalty ½ s k d² with k the nodal stiffness and s the Control's
+    ``penalty_scale``.  Compliant wall (a law table with more than one sample): k is the
+    node's area and the energy k Ψ(−d).
     """
     d, n = signed_distance(p, c)
     e = f64(0.0)
@@ -77,8 +78,8 @@ def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, 
             e = k * psi
             g = -k * q * n
         else:
-            e = f64(0.5) * k * d * d
-            g = k * d * n
+            e = f64(0.5) * scale * k * d * d
+            g = scale * k * d * n
     if anchored == 1:
         u = p - c.offset - anchor
         ut = u - anchor_n * wp.dot(u, anchor_n)
@@ -97,12 +98,12 @@ def contact_forces_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int
                           k: wp.array(dtype=wp.float64), cap: wp.array(dtype=wp.float64), no_slip: int,
                           anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
                           anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
-                          law_psi: wp.array(dtype=wp.float64), law_step: wp.float64,
+                          law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
                           energy: wp.array(dtype=wp.float64), f: wp.array(dtype=wp.vec3d)):
     j = wp.tid()
     i = nodes[j]
     e, g = node_energy(x[i], c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j], law_q, law_psi,
-                       law_step)
+                       law_step, scale)
     if e != f64(0.0):
         wp.atomic_add(energy, 0, e)
     f[i] = f[i] - g
@@ -113,12 +114,12 @@ def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=in
                            k: wp.array(dtype=wp.float64), cap: wp.array(dtype=wp.float64), no_slip: int,
                            anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
                            anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
-                           law_psi: wp.array(dtype=wp.float64), law_step: wp.float64,
+                           law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
                            hess: wp.array3d(dtype=wp.float64)):
     """3×3 nodal Hessian of :func:`node_energy`, in closed form.
 
     Normal part, with n = ∇d and ∇n = ∇²d from :func:`signed_distance_hessian`:
-    penalty ½ k d² → k (n nᵀ + d ∇n); compliant wall k Ψ(−d) → k (q'(−d) n nᵀ − q(−d) ∇n),
+    penalty ½ s k d² → s k (n nᵀ + d ∇n); compliant wall k Ψ(−d) → k (q'(−d) n nᵀ − q(−d) ∇n),
     q' the slope of the table segment in use.  Friction part: k P (stick) or
     (μFₙ/|u|)(P − t tᵀ) (slip), P = I − nₐ nₐᵀ.  After each commit a slipping node sits
     exactly on the stick–slip kink k·m = cap; the Hessian takes one branch there (a
@@ -133,7 +134,7 @@ def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=in
             psi, q = wall_energy(-d, law_q, law_psi, law_step)
             hn = (wp.outer(n, n) * wall_stiffness(-d, law_q, law_step) - hd * q) * k[j]
         else:
-            hn = (wp.outer(n, n) + hd * d) * k[j]
+            hn = (wp.outer(n, n) + hd * d) * (scale * k[j])
     for r in range(3):
         for col in range(3):
             hess[j, r, col] = hn[r, col]
@@ -301,6 +302,9 @@ class ContactTerm(Term):
         return ContactHistory(**h), changed
 
     # ---- predictor ----------------------------------------------------------------------
+    def contacts(self, x: np.ndarray, load: float) -> int:
+        return int(np.count_nonzero(self.gaps(x, load)[0] < 0.0))
+
     def correct_prediction(self, before, load_before, last, load_last, guess, load):
         """Where the contact edge will be: a membrane meets a smooth surface tangentially,
         so near the edge the gap grows as the square of the distance from it, and the
@@ -333,7 +337,8 @@ class ContactTerm(Term):
     def _inputs(self, x, control, history: ContactHistory):
         dev = history.device_arrays(self)
         return [x, self.nodes, self.collider.params_at(control.load), dev["k"], dev["cap"], self.no_slip,
-                dev["anchored"], dev["anchor"], dev["anchor_n"], self.law_q, self.law_psi, f64(self.law_step)]
+                dev["anchored"], dev["anchor"], dev["anchor_n"], self.law_q, self.law_psi, f64(self.law_step),
+                f64(control.penalty_scale)]
 
     def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control, history: ContactHistory) -> None:
         wp.launch(contact_forces_kernel, dim=len(self.nodes_np), inputs=self._inputs(x, control, history) + [energy, f],

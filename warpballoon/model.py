@@ -68,6 +68,8 @@ class Control:
         displacements (m for a plate displacement).
     volume_penalty : Pa/m³; κ of the augmented-Lagrangian volume constraint
         E = −p (V − V*) + κ/2 (V − V*)² that FIRE uses (0: none).
+    penalty_scale : factor on the normal penalty stiffness of rigid contact (1: the
+        calibrated stiffness; the load stepper solves first contact softer first).
     """
 
     pressure: float = 0.0
@@ -75,6 +77,7 @@ class Control:
     gas: Any = None
     load: float = 0.0
     volume_penalty: float = 0.0
+    penalty_scale: float = 1.0
 
     @property
     def mode(self) -> str:
@@ -109,6 +112,11 @@ class Term:
 
     def commit(self, x: np.ndarray, control: Control, history) -> tuple[Any, float]:
         return history, 0.0
+
+    def contacts(self, x: np.ndarray, load: float) -> int:
+        """How many nodes this term holds in contact at positions x with its colliders
+        posed at ``load`` (0 for a term without contact)."""
+        return 0
 
     def correct_prediction(self, before: np.ndarray, load_before: float, last: np.ndarray, load_last: float,
                            guess: np.ndarray, load: float) -> tuple[np.ndarray, np.ndarray] | None:
@@ -372,6 +380,10 @@ class Model:
             new[t.name], c = t.commit(x, control, history.get(t.name))
             change = max(change, c)
         return new, change
+
+    def contacts(self, x: np.ndarray, load: float) -> int:
+        """Nodes in contact at positions x, colliders posed at ``load``, over all terms."""
+        return sum(t.contacts(x, load) for t in self.terms)
 
     def correct_prediction(self, before: "State", last: "State", guess: np.ndarray, load: float) -> np.ndarray:
         """``guess`` (a secant prediction of the positions at ``load`` from the converged

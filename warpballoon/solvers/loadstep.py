@@ -25,6 +25,8 @@ from .newton import NewtonStats, newton_solve
 
 SOLVERS = {"newton": newton_solve, "fire": fire_solve}
 STALL_VOLUME_CHANGE = 1e-3  # a failed pressure increment predicted to change the volume less is a stall
+SOFT_CONTACT = 0.01   # penalty scale of the first pass into first contact (see Stepper.soft_start)
+SOFT_CONTACT_TOL = 1e-3  # its tolerance: it only has to find the contact set
 
 
 class StepFailed(RuntimeError):
@@ -58,10 +60,12 @@ class Stepper:
         self.stats = NewtonStats()
         self.fire_fallbacks = 0
         self.fire_failures = 0
+        self.soft_starts = 0
 
     def record(self) -> dict:
         """The run's totals so far (see :func:`continuation`)."""
-        out = {"solver": self.solver, "fire_fallbacks": self.fire_fallbacks, "fire_failures": self.fire_failures}
+        out = {"solver": self.solver, "fire_fallbacks": self.fire_fallbacks, "fire_failures": self.fire_failures,
+               "soft_contact_starts": self.soft_starts}
         if self.linear is not None:
             out.update(linear_solver=self.linear.name, symbolic_analyses=self.linear.analyses,
                        unknowns=int(self.model.bc.reduced_basis().shape[1]), newton=self.stats.as_dict())
@@ -82,6 +86,28 @@ class Stepper:
             return float(b @ self.linear.solve(b))
         except linalg.SingularMatrix:
             return None
+
+    def soft_start(self, state: State, control: Control) -> tuple[State, int]:
+        """The start of a step that makes first contact, and the Newton iterations it took:
+        ``state`` solved loosely with the contact penalty softened to ``SOFT_CONTACT``
+        (path following in the penalty, after Hintermüller and Kunisch), or ``state``
+        itself if that fails.
+
+        From a contact-free state every node within the collider's travel penetrates, the
+        stiff penalty holds that too large patch flat, and Newton releases it about one
+        ring of nodes per iteration (20 iterations at n = 160 in the plates scene).  Soft
+        springs let the patch curve, so the linear model sees where it lifts off; the
+        stiff solve from there has only the boundary layer to settle."""
+        if self.solver != "newton":
+            return state, 0
+        if self.model.bc.prescribed:
+            state = state.copy()
+            self.model.bc.apply_prescribed(state.x, self.model.mesh.vertices, control.load)
+        soft, ok = SOLVERS["newton"](self.model, state, control.at(penalty_scale=SOFT_CONTACT),
+                                     tol=max(self.tol, SOFT_CONTACT_TOL), solver=self.linear, stats=self.stats,
+                                     max_iter=self.max_iter)
+        self.soft_starts += 1
+        return (soft if ok else state), soft.iterations
 
     def _once(self, state: State, control: Control) -> tuple[State, bool, int]:
         if self.solver == "fire":
@@ -257,7 +283,11 @@ def _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, tot
         while pending:
             load = pending[-1]
             guess = _predict(model, history, load) or current
+            soft_iterations = 0
+            if model.contacts(current.x, current.load) == 0 and model.contacts(guess.x, load) > 0:
+                guess, soft_iterations = stepper.soft_start(guess, step_control(control, load, guess, gas))
             new, ok = stepper.solve(guess, step_control(control, load, guess, gas))
+            new.iterations += soft_iterations
             fallbacks += new.extra.get("fire_fallbacks", 0)
             if not ok and guess is not current:
                 discarded += 1
