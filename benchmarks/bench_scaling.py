@@ -3,8 +3,11 @@
 For each n (divisions of an octant edge):
 
 * ``plates``: the default ``balloon_between_plates`` run (frictionless, 8 displacement
-  steps, no reference, no VTU): unknowns, Newton iterations, the time per iteration split
-  into forces, Hessian, factorization and solves, the contact phase and the whole run.
+  steps, no reference, no VTU): unknowns, Newton iterations (and how many reused the
+  factorized tangent: chord steps), the time per iteration split into forces, Hessian,
+  factorization and solves, the contact phase and the whole run.  The run is repeated
+  (``--repeat``, default 3) and the median contact phase reported with its range: on a
+  shared 2-core machine single timings scatter by ±10 %.
 * ``sphere``: the free Mooney–Rivlin octant inflated under volume control to stretch 3 in
   8 steps, with the same split.
 * ``old_path``: on the sphere's final bordered tangent [Kₜ −b; −bᵀ 0], the solve as it was
@@ -46,19 +49,25 @@ def per_iteration(record: dict) -> dict:
     nw = record["newton"]
     it = max(nw["iterations"], 1)
     return {"unknowns": record["unknowns"], "newton_iterations": nw["iterations"],
-            "factorizations": nw["factorizations"], "symbolic_analyses": record["symbolic_analyses"],
+            "factorizations": nw["factorizations"], "chord_steps": nw["chord_steps"],
+            "symbolic_analyses": record["symbolic_analyses"],
             **{f"{k[:-2]}_ms_per_iteration": 1e3 * nw[k] / it for k in ("forces_s", "hessian_s", "factorize_s",
                                                                        "solve_s")}}
 
 
-def bench_plates(n: int) -> dict:
-    with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
-        summary = execute(plates, {"n": n, "steps": 8, "reference": False, "vtu": False}, d, progress=False)
-        total = time.perf_counter() - t0
-    run = summary["runs"][0]
+def bench_plates(n: int, repeat: int) -> dict:
+    phases, totals = [], []
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as d:
+            t0 = time.perf_counter()
+            summary = execute(plates, {"n": n, "steps": 8, "reference": False, "vtu": False}, d, progress=False)
+            totals.append(time.perf_counter() - t0)
+        run = summary["runs"][0]
+        phases.append(run["wall_time_s"])
     sq = run["solver"]["squeeze"]
-    return {"n": n, **per_iteration(sq), "contact_phase_s": run["wall_time_s"], "whole_run_s": total,
+    return {"n": n, **per_iteration(sq), "contact_phase_s": float(np.median(phases)),
+            "contact_phase_range_s": [min(phases), max(phases)], "whole_run_s": float(np.median(totals)),
+            "soft_contact_starts": sq["soft_contact_starts"],
             "preinflation_newton_iterations": run["solver"]["preinflation"]["newton"]["iterations"],
             "max_force_balance_error": run["max_force_balance_error"], "linear_solver": sq["linear_solver"]}
 
@@ -127,13 +136,19 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="n = 20, 40, 80 only")
     ap.add_argument("--sizes", default=None, help="comma-separated n (default 20,40,80,160,240)")
+    ap.add_argument("--repeat", type=int, default=3, help="plates runs per size (median reported)")
+    ap.add_argument("--plates-only", action="store_true", help="skip the sphere and the old-path solve")
     ap.add_argument("--out", default=None, help="also write the JSON here")
     a = ap.parse_args(argv)
     sizes = [int(v) for v in a.sizes.split(",")] if a.sizes else ([20, 40, 80] if a.quick else [20, 40, 80, 160, 240])
     result = {"benchmark": "scaling", "machine": platform.machine(), "linear_solver": linalg.default_name(),
               "plates": [], "sphere": [], "old_path": []}
+    if a.repeat < 1:
+        ap.error("--repeat must be >= 1")
     for n in sizes:
-        result["plates"].append(bench_plates(n))
+        result["plates"].append(bench_plates(n, a.repeat))
+        if a.plates_only:
+            continue
         row, system = bench_sphere(n)
         result["sphere"].append(row)
         result["old_path"].append(bench_old_path(n, system))
@@ -147,6 +162,9 @@ def main(argv=None) -> int:
     by_n = {r["n"]: r for r in pl}
     if 40 in by_n and 160 in by_n:
         result["plates_contact_phase_160_over_40"] = by_n[160]["contact_phase_s"] / by_n[40]["contact_phase_s"]
+        # the least favourable pairing of the repeats: slowest n = 160 over fastest n = 40
+        result["plates_contact_phase_160_over_40_worst"] = (by_n[160]["contact_phase_range_s"][1]
+                                                            / by_n[40]["contact_phase_range_s"][0])
     text = json.dumps(result, indent=2)
     print(text)
     if a.out:

@@ -308,3 +308,60 @@ def test_contact_nodes_must_be_distinct_nodes_of_the_mesh():
     for bad in ([0, 0], [m.n_nodes], [-1]):
         with pytest.raises(ValueError, match="distinct nodes"):
             ContactTerm(m, plane, nodes=bad)
+
+
+@pytest.mark.parametrize("wall", [False, True])
+def test_penalty_scale_scales_the_rigid_penalty_only(rng, wall):
+    """Control.penalty_scale s multiplies energy, forces and Hessian of a rigid collider's
+    penalty by s (the stepper's soft first-contact pass); a compliant wall is physics and
+    does not follow it."""
+    from warpballoon.contact import WallLaw
+
+    law = WallLaw(7e-6, np.concatenate([[0.0], np.cumsum(rng.uniform(1e3, 5e3, 12))])) if wall else None
+    name, col, p, length = _penetrating_cases(rng)[0]
+    mesh = Mesh(p, np.arange(len(p)).reshape(-1, 3))
+    plain = Held(ContactTerm(mesh, col, stiffness=rng.uniform(1e3, 1e5, len(p)), wall=law))
+    soft = Held(plain.term)
+    soft.control = Control(penalty_scale=0.01)
+    e1, f1 = _energy_forces(plain, p)
+    es, fs = _energy_forces(soft, p)
+    xw = wp.array(p, dtype=wp.vec3d)
+    h1, hs = plain.hessian_blocks(xw)[0], soft.hessian_blocks(xw)[0]
+    s = 1.0 if wall else 0.01
+    assert e1 > 0 and es == pytest.approx(s * e1, rel=1e-12)
+    assert np.allclose(fs, s * f1, rtol=1e-12, atol=0) and np.allclose(hs, s * h1, rtol=1e-12, atol=0)
+
+
+def test_touchdown_prediction_extrapolates_the_root_of_the_gap():
+    """A membrane leaving a plane tangentially has the gap g = C (r − a)² beyond the
+    contact edge a.  With the edge advancing steadily, a(λ) = a0 + v λ, √g is linear in λ:
+    the correction gives the nodes that the secant guess (which extrapolates g) puts into
+    contact too early their exact gaps, and the nodes the edge will pass the penetration
+    of the last step's new contacts; the other nodes keep the secant."""
+    r = np.linspace(0.0, 1.0, 41)
+    c, a0, v, depth = 2.0, 0.2, 0.1, 1e-5
+
+    def positions(lam):
+        a = a0 + v * lam
+        gap = np.where(r > a, c * (r - a) ** 2, -depth)
+        return np.stack([r, np.zeros_like(r), gap], 1)
+
+    mesh = Mesh(positions(0.0), np.arange(39).reshape(-1, 3))
+    term = ContactTerm(mesh, Plane((0, 0, 0.0), (0, 0, 1.0), motion=None))
+    before, last = positions(0.0), positions(1.0)
+    guess = last + 1.5 * (last - before)  # the secant to λ = 2.5
+    nodes, dx = term.correct_prediction(before, 0.0, last, 1.0, guess, 2.5)
+    fixed = guess.copy()
+    fixed[nodes] += dx
+    exact = positions(2.5)[:, 2]
+    edge = a0 + 2.5 * v
+    free = r > edge + 1e-9
+    early = free & (guess[:, 2] < 0)
+    assert early.sum() >= 3  # the ring the secant puts into contact too early
+    assert np.allclose(fixed[early, 2], exact[early], rtol=1e-9, atol=1e-15)
+    assert np.array_equal(fixed[free & ~early], guess[free & ~early])
+    passed = (r <= edge) & (r > a0 + v)  # touching during the step
+    assert np.allclose(fixed[passed, 2], -depth)
+    held = r <= a0 + v  # in contact at the last state: the secant stays
+    assert np.array_equal(fixed[held], guess[held])
+    assert np.all(dx[:, :2] == 0)  # along the plane's normal

@@ -157,3 +157,36 @@ def test_bending_barely_changes_the_thin_balloon(friction_sweep, tmp_path):
     for b, r in zip(bent[1:], plain[1:]):
         assert abs(b["plate_force_N"] / r["plate_force_N"] - 1) < 1e-4
         assert abs(b["contact_radius_m"] / r["contact_radius_m"] - 1) < 2e-3
+
+
+def _squeeze(tmp_path, n, name):
+    import json
+
+    execute(plates, [f"n={n}", "steps=8", "vtu=false", "reference=false"], tmp_path / name, progress=False)
+    record = json.loads((tmp_path / name / "summary.json").read_text())["runs"][0]["solver"]["squeeze"]
+    return _rows(tmp_path / name / "observables.csv")[1:], record
+
+
+def test_newton_iterations_do_not_grow_with_the_mesh(tmp_path, monkeypatch):
+    """The solver-core issue's growth: the contact phase's Newton iterations doubled from
+    n = 40 to 160, as every step's first iterate put a too wide ring of nodes into
+    contact and Newton released it one ring per iteration.  With the touch-down predictor
+    and the soft pass into first contact, each later step takes at most 5 iterations at
+    n = 40 and 80 alike (chord steps included); without them, 6–8 at n = 80 (59
+    factorizations against 33), and the same equilibria."""
+    from warpballoon.contact import ContactTerm
+    from warpballoon.solvers import loadstep
+
+    runs = {n: _squeeze(tmp_path, n, f"n{n}") for n in (40, 80)}
+    for n, (rows, record) in runs.items():
+        its = [int(r["iterations"]) for r in rows]
+        assert max(its[1:]) <= 5 and its[0] <= 12, (n, its)
+        assert record["soft_contact_starts"] == 1 and record["newton"]["chord_steps"] > 0, n
+    monkeypatch.setattr(ContactTerm, "correct_prediction", lambda self, *a: None)
+    monkeypatch.setattr(loadstep.Stepper, "soft_start", lambda self, state, control: (state, 0))
+    rows, record = _squeeze(tmp_path, 80, "plain")
+    assert max(int(r["iterations"]) for r in rows[1:]) > 5
+    assert runs[80][1]["newton"]["factorizations"] < 0.7 * record["newton"]["factorizations"]
+    for a, b in zip(runs[80][0], rows):
+        for key in ("plate_force_N", "contact_radius_m", "pressure_Pa", "equator_radius_m"):
+            assert a[key] == pytest.approx(b[key], rel=1e-7), key

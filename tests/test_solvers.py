@@ -294,3 +294,29 @@ def test_a_stalled_step_far_from_any_maximum_is_not_called_a_pressure_maximum():
     states = continuation(model, st, "pressure", [500.0, 1000.0])
     with pytest.raises(loadstep.StepFailed, match="stalled.*not a pressure maximum"):
         continuation(model, states[-1], "pressure", [1001.0], tol=1e-30, max_cutbacks=2)
+
+
+def test_chord_steps_reach_the_same_equilibrium(monkeypatch):
+    """In the quadratic basin Newton reuses the factorized tangent (chord steps) and keeps
+    such a step only if it cuts the error tenfold; the equilibria are those of plain
+    Newton, and a chord step that would not contract falls back to a fresh tangent."""
+    from warpballoon.solvers import newton
+
+    def run():
+        model = sphere_model(0.05, 3e-4, MooneyRivlin(0.9e6, 0.1e6), 8, octants=1)
+        st = model.initial_state()
+        record = {}
+        final = continuation(model, st, "volume", st.volume * np.linspace(1.0, 2.5, 5)[1:] ** 3, record=record)[-1]
+        return final, record["newton"]
+
+    chord, stats = run()
+    assert stats["chord_steps"] > 0 and stats["factorizations"] + stats["chord_steps"] == stats["iterations"]
+    monkeypatch.setattr(newton, "CHORD_RATE", 0.0)  # every chord trial is rejected
+    rejected, stats_r = run()
+    assert stats_r["chord_steps"] == 0 and stats_r["factorizations"] == stats_r["iterations"]
+    monkeypatch.setattr(newton, "CHORD_BASIN", 0.0)  # none is tried
+    plain, stats_p = run()
+    assert stats_p["chord_steps"] == 0 and stats_p["factorizations"] > stats["factorizations"]
+    for other in (rejected, plain):
+        assert np.abs(chord.x - other.x).max() < 1e-7 * np.abs(plain.x).max()
+        assert chord.pressure == pytest.approx(other.pressure, rel=1e-7)

@@ -312,11 +312,12 @@ class ContactTerm(Term):
         extrapolation of the gap itself (of the positions) puts every node near the edge
         into contact too early; Newton, whose stiff penalty springs hold an over-predicted
         patch flat, then releases it about one ring of nodes per iteration (the iterations
-        grew with the mesh).  Here the nodes free at both converged states get the gap
-        (√g_last + s (√g_last − √g_before))², s = (load − load_last)/(load_last −
-        load_before), where that is positive, and otherwise the penetration of the nodes
-        that touched during the last step (the typical penalty depth of a new contact).
-        Nodes in contact at the last state keep the secant prediction."""
+        grew with the mesh).  Of the nodes free at both converged states, those for which
+        (√g_last + s (√g_last − √g_before)), s = (load − load_last)/(load_last −
+        load_before), is ≤ 0 get the penetration of the nodes that touched during the last
+        step (the typical penalty depth of a new contact), and those the secant puts into
+        contact although it is positive get its square as their gap.  All other nodes keep
+        the secant prediction."""
         g_a, _ = self.collider.query(before[self.nodes_np], load_before)
         g_b, _ = self.collider.query(last[self.nodes_np], load_last)
         g, n = self.collider.query(guess[self.nodes_np], load)

@@ -448,14 +448,11 @@ def _block_dofs(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rows, cols
 
 
-def _reduction_plan(node_sets: list[np.ndarray], t: sp.csr_matrix):
-    """The sparse map from all block entries (concatenated) to the data of the upper
-    triangle of Tᵀ K T, and its CSR pattern.  Entry e at dofs (i, j) adds T_ia T_jb to
-    reduced (a, b); K is symmetric, so only pairs with a ≤ b are kept."""
-    rows, cols = zip(*(_block_dofs(nd) for nd in node_sets))
-    rows, cols = np.concatenate(rows), np.concatenate(cols)
-    t = sp.csr_matrix(t)
-    t.sort_indices()
+def _group_pairs(nodes: np.ndarray, t: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For the blocks on ``nodes`` (m, k): the reduced upper-triangle entry a·r + b that
+    each product T_ia T_jb lands on, the block entry it comes from, and T_ia T_jb.  Entry
+    e at dofs (i, j) adds T_ia T_jb to reduced (a, b); K is symmetric, so only a ≤ b."""
+    rows, cols = _block_dofs(nodes)
     cnt = np.diff(t.indptr)
     lc, rc = cnt[rows], cnt[cols]
     pairs = lc * rc
@@ -470,12 +467,68 @@ def _reduction_plan(node_sets: list[np.ndarray], t: sp.csr_matrix):
         rce = rc[entry]
         li = t.indptr[rows[entry]] + q // rce
         ri = t.indptr[cols[entry]] + q % rce
-    r = t.shape[1]
     a, b = t.indices[li].astype(np.int64), t.indices[ri].astype(np.int64)
     upper = a <= b
-    keys = a[upper] * r + b[upper]
+    return a[upper] * t.shape[1] + b[upper], entry[upper], (t.data[li] * t.data[ri])[upper]
+
+
+_GROUP_PATTERNS: dict = {}  # (nodes, basis) bytes -> the group's pattern; the newest two kept
+
+
+def _group_pattern(nodes: np.ndarray, t: sp.csr_matrix, t_key: bytes):
+    """The sorted distinct keys of one group's pairs and where each pair falls among them,
+    kept across Models (the balloon before and after contact share the membrane's)."""
+    key = (nodes.tobytes(), nodes.shape, t_key)
+    found = _GROUP_PATTERNS.get(key)
+    if found is None:
+        keys, entry, coeff = _group_pairs(nodes, t)
+        uniq, inverse = np.unique(keys, return_inverse=True)
+        found = (uniq, inverse.ravel(), entry, coeff)
+        if len(_GROUP_PATTERNS) >= 2:
+            _GROUP_PATTERNS.pop(next(iter(_GROUP_PATTERNS)))
+        _GROUP_PATTERNS[key] = found
+    return found
+
+
+def _reduction_plan(node_sets: list[np.ndarray], t: sp.csr_matrix):
+    """The sparse map from all block entries (concatenated, group by group) to the data
+    of the upper triangle of Tᵀ K T, and its CSR pattern (see :func:`_group_pairs`).  The
+    largest group's pattern is computed once per node set and basis; the others (contact
+    nodes, a subset of the membrane's pattern) are looked up in it."""
+    t = sp.csr_matrix(t)
+    t.sort_indices()
+    r = t.shape[1]
+    t_key = t.indptr.tobytes() + t.indices.tobytes() + t.data.tobytes()
+    sizes = [nd.size for nd in node_sets]
+    big = int(np.argmax(sizes))
+    nd = np.ascontiguousarray(node_sets[big], dtype=np.int64)
+    uniq, inverse, entry, coeff = _group_pattern(nd, t, t_key)
+    offsets = np.concatenate([[0], np.cumsum([9 * nd.shape[1] ** 2 * len(nd) for nd in node_sets])])
+    rows, cols, vals = [None] * len(node_sets), [None] * len(node_sets), [None] * len(node_sets)
+    rows[big], cols[big], vals[big] = inverse, entry + offsets[big], coeff
+    for g, nodes in enumerate(node_sets):
+        if g == big:
+            continue
+        keys, e, c = _group_pairs(np.asarray(nodes, dtype=np.int64), t)
+        pos = np.searchsorted(uniq, keys)
+        if np.any(pos >= len(uniq)) or np.any(uniq[np.minimum(pos, len(uniq) - 1)] != keys):
+            return _plan_from_pairs(node_sets, t)  # entries outside the largest group's pattern
+        rows[g], cols[g], vals[g] = pos, e + offsets[g], c
+    scatter = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                            shape=(len(uniq), offsets[-1]))
+    indptr = np.searchsorted(uniq // r, np.arange(r + 1)).astype(np.int32)
+    return scatter, (uniq % r).astype(np.int32), indptr, r
+
+
+def _plan_from_pairs(node_sets: list[np.ndarray], t: sp.csr_matrix):
+    """:func:`_reduction_plan` over the union of every group's pattern."""
+    r = t.shape[1]
+    offsets = np.concatenate([[0], np.cumsum([9 * nd.shape[1] ** 2 * len(nd) for nd in node_sets])])
+    parts = [_group_pairs(np.asarray(nd, dtype=np.int64), t) for nd in node_sets]
+    keys = np.concatenate([k for k, _, _ in parts])
     uniq, inverse = np.unique(keys, return_inverse=True)
-    scatter = sp.csr_matrix(((t.data[li] * t.data[ri])[upper], (inverse.ravel(), entry[upper])),
-                            shape=(len(uniq), len(rows)))
+    entry = np.concatenate([e + offsets[g] for g, (_, e, _) in enumerate(parts)])
+    scatter = sp.csr_matrix((np.concatenate([c for _, _, c in parts]), (inverse.ravel(), entry)),
+                            shape=(len(uniq), offsets[-1]))
     indptr = np.searchsorted(uniq // r, np.arange(r + 1)).astype(np.int32)
     return scatter, (uniq % r).astype(np.int32), indptr, r
