@@ -5,9 +5,9 @@ For each n (divisions of an octant edge):
 * ``plates``: the default ``balloon_between_plates`` run (frictionless, 8 displacement
   steps, no reference, no VTU): unknowns, Newton iterations (and how many reused the
   factorized tangent: chord steps), the time per iteration split into forces, Hessian,
-  factorization and solves, the contact phase and the whole run.  The run is repeated
-  (``--repeat``, default 3) and the median contact phase reported with its range: on a
-  shared 2-core machine single timings scatter by ±10 %.
+  factorization and solves, the contact phase and the whole run.  The runs are repeated
+  (``--repeat``, default 3; the sizes in turn) and the median contact phase reported with
+  its range: on a shared 2-core machine single timings scatter by ±10 %.
 * ``sphere``: the free Mooney–Rivlin octant inflated under volume control to stretch 3 in
   8 steps, with the same split.
 * ``old_path``: on the sphere's final bordered tangent [Kₜ −b; −bᵀ 0], the solve as it was
@@ -55,21 +55,32 @@ def per_iteration(record: dict) -> dict:
                                                                        "solve_s")}}
 
 
-def bench_plates(n: int, repeat: int) -> dict:
-    phases, totals = [], []
+def plates_once(n: int) -> tuple[dict, float]:
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        summary = execute(plates, {"n": n, "steps": 8, "reference": False, "vtu": False}, d, progress=False)
+        return summary["runs"][0], time.perf_counter() - t0
+
+
+def bench_plates(sizes: list[int], repeat: int) -> list[dict]:
+    """The plates rows, the sizes taken in turn ``repeat`` times (so that a slow spell of
+    the machine falls on all of them), with the median contact phase and its range."""
+    runs = {n: [] for n in sizes}
     for _ in range(repeat):
-        with tempfile.TemporaryDirectory() as d:
-            t0 = time.perf_counter()
-            summary = execute(plates, {"n": n, "steps": 8, "reference": False, "vtu": False}, d, progress=False)
-            totals.append(time.perf_counter() - t0)
-        run = summary["runs"][0]
-        phases.append(run["wall_time_s"])
-    sq = run["solver"]["squeeze"]
-    return {"n": n, **per_iteration(sq), "contact_phase_s": float(np.median(phases)),
-            "contact_phase_range_s": [min(phases), max(phases)], "whole_run_s": float(np.median(totals)),
-            "soft_contact_starts": sq["soft_contact_starts"],
-            "preinflation_newton_iterations": run["solver"]["preinflation"]["newton"]["iterations"],
-            "max_force_balance_error": run["max_force_balance_error"], "linear_solver": sq["linear_solver"]}
+        for n in sizes:
+            runs[n].append(plates_once(n))
+    rows = []
+    for n in sizes:
+        phases = [run["wall_time_s"] for run, _ in runs[n]]
+        run = runs[n][-1][0]
+        sq = run["solver"]["squeeze"]
+        rows.append({"n": n, **per_iteration(sq), "contact_phase_s": float(np.median(phases)),
+                     "contact_phase_range_s": [min(phases), max(phases)],
+                     "whole_run_s": float(np.median([t for _, t in runs[n]])),
+                     "soft_contact_starts": sq["soft_contact_starts"],
+                     "preinflation_newton_iterations": run["solver"]["preinflation"]["newton"]["iterations"],
+                     "max_force_balance_error": run["max_force_balance_error"], "linear_solver": sq["linear_solver"]})
+    return rows
 
 
 def bench_sphere(n: int) -> tuple[dict, tuple]:
@@ -145,10 +156,8 @@ def main(argv=None) -> int:
               "plates": [], "sphere": [], "old_path": []}
     if a.repeat < 1:
         ap.error("--repeat must be >= 1")
-    for n in sizes:
-        result["plates"].append(bench_plates(n, a.repeat))
-        if a.plates_only:
-            continue
+    result["plates"] = bench_plates(sizes, a.repeat)
+    for n in [] if a.plates_only else sizes:
         row, system = bench_sphere(n)
         result["sphere"].append(row)
         result["old_path"].append(bench_old_path(n, system))

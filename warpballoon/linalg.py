@@ -217,6 +217,19 @@ def make_solver(name: str = "auto"):
                          f"available: {available()}") from None
 
 
+def single_threaded_blas():
+    """A context in which numpy's OpenBLAS runs on one thread (``threadpoolctl``).
+
+    Its worker threads spin for a while after every threaded call (the dot products of
+    Newton's line search and Schur complement are long enough to be threaded), and a
+    spinning worker takes the second core from MKL PARDISO's factorization: plates
+    n = 160, 58 → 39 ms per factorization and 15 → 10 ms per solve in the run, the
+    contact phase 5.4 → 4.3 s.  MKL itself is left alone."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController().select(internal_api="openblas").limit(limits=1)
+
+
 def solve_bordered(solver, b: np.ndarray, g: float, f: np.ndarray, c: float) -> tuple[np.ndarray, float]:
     """Solve [A −b; −bᵀ g] [dq; dp] = [f; c] with ``solver`` holding A's factorization
     (a Schur complement: the border is never assembled).

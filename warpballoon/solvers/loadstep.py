@@ -251,7 +251,8 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
                       linear_solver, max_lag, lag_tol, max_iter)
     totals = {"predictor_discarded": 0, "cutbacks": 0, "snap_through": []}
     try:
-        return _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, totals)
+        with linalg.single_threaded_blas():
+            return _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, totals)
     finally:
         if record is not None:
             record.update(stepper.record(), **totals)
