@@ -301,7 +301,7 @@ class ContactTerm(Term):
         h["normal_force"] = fn
         return ContactHistory(**h), changed
 
-    # ---- predictor ----------------------------------------------------------------------
+    # ---- active set and predictor ---------------------------------------------------
     def contacts(self, x: np.ndarray, load: float) -> int:
         return int(np.count_nonzero(self.gaps(x, load)[0] < 0.0))
 
