@@ -78,6 +78,26 @@ def test_auto_falls_back_when_pardiso_is_missing(monkeypatch):
         linalg.make_solver("umfpak")
 
 
+def test_a_pardiso_that_cannot_load_mkl_falls_back_quietly(monkeypatch):
+    """pypardiso installed but MKL not loadable: SuperLU, and no 'Exception ignored in
+    PardisoSolver.__del__' from the half-built solver (seen in a venv made with
+    --system-site-packages, whose MKL sits under sys.base_prefix)."""
+    import gc
+    import sys
+
+    import pypardiso
+
+    def broken(*args, **kwargs):
+        raise OSError("libmkl_rt not found")
+
+    seen = []
+    monkeypatch.setattr(pypardiso, "PyPardisoSolver", broken)
+    monkeypatch.setattr(sys, "unraisablehook", seen.append)
+    assert linalg.make_solver("auto").name == "superlu"
+    gc.collect()
+    assert seen == []
+
+
 @pytest.mark.parametrize("sets", [{"material": "neo_hookean", "stretch": 1.5},
                                   {"material": "mooney_rivlin", "stretch": 1.5}, {"n": 120}],
                          ids=["neo_hookean_1.5", "mooney_rivlin_1.5", "n120"])

@@ -77,6 +77,7 @@ class PardisoSolver:
     name = "pardiso"
 
     def __init__(self):
+        self._pattern = None  # first: close() runs from __del__ even when loading MKL fails
         import pypardiso
 
         # MKL's OpenMP workers spin for 200 ms after each call by default, and take the
@@ -84,8 +85,10 @@ class PardisoSolver:
         # 10 ms (plates n = 160, contact phase: 6.2 s → 5.6 s; the same at n = 40).  It must
         # be set before MKL starts its threads; a value the user set is kept.
         os.environ.setdefault("KMP_BLOCKTIME", "10")
-        # pypardiso otherwise searches all of sys.prefix recursively for MKL (1 s or more)
-        found = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt*")), key=len)
+        # pypardiso otherwise searches all of sys.prefix recursively for MKL (1 s or more);
+        # a virtual environment made with --system-site-packages has it under base_prefix
+        found = [path for prefix in dict.fromkeys((sys.prefix, sys.base_prefix))
+                 for path in sorted(glob.glob(os.path.join(prefix, "lib", "libmkl_rt*")), key=len)]
         if found:
             os.environ.setdefault("PYPARDISO_MKL_RT", found[0])
         self._p = pypardiso.PyPardisoSolver(mtype=-2)
@@ -95,7 +98,6 @@ class PardisoSolver:
         # against 52 ms for the one-level; the same at n = 40)
         for i, v in ((1, 1), (2, 2), (8, 0), (10, 8), (11, 0), (12, 0), (13, 0), (21, 1), (24, 1)):
             self._p.set_iparm(i, v)
-        self._pattern = None
         self._upper = None
         self.analyses = 0
 
