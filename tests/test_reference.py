@@ -135,3 +135,19 @@ def test_reference_curve_reports_progress_from_an_empty_cache():
     calls = []
     disk.curve(np.linspace(1.001, 4.5, 35), callback=lambda: calls.append(1))
     assert len(calls) == 35 and top.pressure > 0
+
+
+@pytest.mark.parametrize("mu, alpha", [((2.0,), (2.0,)), ((1.8, -0.2), (2.0, -2.0)),
+                                       ((0.6, 0.003, -0.01), (1.3, 5.0, -2.0))])
+def test_scalar_derivatives_are_the_energy_derivatives(mu, alpha, rng):
+    """The plain-float derivatives the meridian ODEs use (plates, clamped disk) against
+    the numpy formulas of W̃₁, W̃₂, W̃₁₁, W̃₁₂, from compression to large stretch."""
+    from warpballoon.reference.ogden import MembraneEnergy
+
+    w = MembraneEnergy(mu, alpha)
+    d = w.scalar_derivatives()
+    for l1, l2 in rng.uniform(0.5, 6.0, (50, 2)):
+        fast = d(float(l1), float(l2))
+        slow = (w.w1(l1, l2), w.w2(l1, l2), w.w11(l1, l2), w.w12(l1, l2))
+        for f, s in zip(fast, slow):
+            assert f == pytest.approx(float(s), rel=1e-12, abs=1e-14 * max(abs(v) for v in slow))

@@ -78,20 +78,7 @@ class _Scaled:
 
 def _derivatives(mu, alpha):
     """Scalar (λ1, λ2) -> (W̃₁, W̃₂, W̃₁₁, W̃₁₂) of the Ogden sum, plain floats (the ODE hot path)."""
-    terms = tuple(zip(map(float, mu), map(float, alpha)))
-
-    def d(l1, l2):
-        w1 = w2 = w11 = w12 = 0.0
-        l12 = l1 * l2
-        for m, a in terms:
-            p1, p2, p3 = l1 ** a, l2 ** a, l12 ** -a
-            w1 += m * (p1 - p3) / l1
-            w2 += m * (p2 - p3) / l2
-            w11 += m * ((a - 1.0) * p1 + (a + 1.0) * p3) / (l1 * l1)
-            w12 += m * a * p3 / l12
-        return w1, w2, w11, w12
-
-    return d
+    return MembraneEnergy(mu, alpha).scalar_derivatives()
 
 
 def _rhs_factory(mu, alpha):

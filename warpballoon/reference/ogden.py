@@ -49,3 +49,21 @@ class MembraneEnergy:
     def w12(self, l1, l2):
         l1, l2, mu, a = self._terms(l1, l2)
         return np.sum(mu * a * l1 ** (-a - 1) * l2 ** (-a - 1), -1)
+
+    def scalar_derivatives(self):
+        """A function of scalar (λ1, λ2) -> (W̃₁, W̃₂, W̃₁₁, W̃₁₂) in plain floats, for the
+        meridian ODEs' right-hand sides (numpy on 0-d arrays costs ~10× as much there)."""
+        terms = tuple(zip(map(float, self.mu), map(float, self.alpha)))
+
+        def d(l1, l2):
+            w1 = w2 = w11 = w12 = 0.0
+            l12 = l1 * l2
+            for m, a in terms:
+                p1, p2, p3 = l1 ** a, l2 ** a, l12 ** -a
+                w1 += m * (p1 - p3) / l1
+                w2 += m * (p2 - p3) / l2
+                w11 += m * ((a - 1.0) * p1 + (a + 1.0) * p3) / (l1 * l1)
+                w12 += m * a * p3 / l12
+            return w1, w2, w11, w12
+
+        return d

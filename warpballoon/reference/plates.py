@@ -32,6 +32,7 @@ which for frictionless contact equals p π ρ_c².  Units: m, Pa, N, m³.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -77,6 +78,7 @@ class PlatesProblem:
         self.w = MembraneEnergy.of(material)
         self.mu0 = self.w.shear_modulus
         self._mw = MembraneEnergy(self.w.mu / self.mu0, self.w.alpha)
+        self._d = self._mw.scalar_derivatives()
         self.r, self.h, self.stretch, self.rtol = float(radius), float(thickness), float(stretch), rtol
         self.gas = gas
         self.gamma = 1.0 if gas == "isothermal" else float(gamma)
@@ -86,26 +88,26 @@ class PlatesProblem:
         self.p_amb = float(ambient) / self.p_scale
 
     # ---- meridian ODEs (scaled: R = 1, μ0 H = 1) ---------------------------------------
+    # (plain floats and math: these run ~10⁵ times per reference curve)
     def _free_rhs(self, a, y, p):
-        rho, l1, phi = y[0], y[1], y[2]
-        w = self._mw
-        sa, ca = np.sin(a), np.cos(a)
+        rho, l1, phi = float(y[0]), float(y[1]), float(y[2])
+        sa, ca = math.sin(a), math.cos(a)
         l2 = rho / sa
-        w1, w2, w11, w12 = w.w1(l1, l2), w.w2(l1, l2), w.w11(l1, l2), w.w12(l1, l2)
-        sphi, cphi = np.sin(phi), np.cos(phi)
+        w1, w2, w11, w12 = self._d(l1, l2)
+        sphi, cphi = math.sin(phi), math.cos(phi)
         dl2 = (l1 * cphi - l2 * ca) / sa
         dl1 = (w2 * cphi - ca * w1 - sa * w12 * dl2) / (sa * w11)
         t1, t2 = w1 / l2, w2 / l1
         dphi = l1 * (p - t2 * sphi / rho) / t1
-        return [l1 * cphi, dl1, dphi, -l1 * sphi, np.pi * rho * rho * l1 * sphi]
+        return [l1 * cphi, dl1, dphi, -l1 * sphi, math.pi * rho * rho * l1 * sphi]
 
     def _contact_rhs(self, a, y):
-        rho, l1 = y[0], y[1]
-        w = self._mw
-        sa, ca = np.sin(a), np.cos(a)
+        rho, l1 = float(y[0]), float(y[1])
+        sa, ca = math.sin(a), math.cos(a)
         l2 = rho / sa
         dl2 = (l1 - l2 * ca) / sa
-        dl1 = (w.w2(l1, l2) - ca * w.w1(l1, l2) - sa * w.w12(l1, l2) * dl2) / (sa * w.w11(l1, l2))
+        w1, w2, w11, w12 = self._d(l1, l2)
+        dl1 = (w2 - ca * w1 - sa * w12 * dl2) / (sa * w11)
         return [l1, dl1]
 
     def _integrate(self, fun, span, y0, args=(), dense=False):
