@@ -40,7 +40,7 @@ def test_principal_stretches_in_closed_form_and_cached_frames(rng):
 
     mesh = sphere_mesh(1.0, 6, octants=1)
     d, a = reference_frames(mesh)
-    assert reference_frames(mesh)[0] is d  # kept
+    assert reference_frames(mesh)[0] is d and not d.flags.writeable  # kept, and shared read-only
     for x in (mesh.vertices * 1.7, mesh.vertices * 1.7 + 0.05 * rng.normal(size=mesh.vertices.shape),
               mesh.vertices * np.array([4.0, 1.0, 0.3])):
         lam = principal_stretches(mesh, x, d)

@@ -159,10 +159,10 @@ def test_bending_barely_changes_the_thin_balloon(friction_sweep, tmp_path):
         assert abs(b["contact_radius_m"] / r["contact_radius_m"] - 1) < 2e-3
 
 
-def _squeeze(tmp_path, n, name):
+def _squeeze(tmp_path, n, name, *extra):
     import json
 
-    execute(plates, [f"n={n}", "steps=8", "vtu=false", "reference=false"], tmp_path / name, progress=False)
+    execute(plates, [f"n={n}", "steps=8", "vtu=false", "reference=false", *extra], tmp_path / name, progress=False)
     record = json.loads((tmp_path / name / "summary.json").read_text())["runs"][0]["solver"]["squeeze"]
     return _rows(tmp_path / name / "observables.csv")[1:], record
 
@@ -182,6 +182,9 @@ def test_newton_iterations_do_not_grow_with_the_mesh(tmp_path, monkeypatch):
         its = [int(r["iterations"]) for r in rows]
         assert max(its[1:]) <= 5 and its[0] <= 12, (n, its)
         assert record["soft_contact_starts"] == 1 and record["newton"]["chord_steps"] > 0, n
+    # first contact after two free steps: the touch-down correction meets it, no soft pass
+    gap_rows, gap_record = _squeeze(tmp_path, 40, "gap", "plate_start_gap=0.012")
+    assert gap_record["soft_contact_starts"] == 0 and max(int(r["iterations"]) for r in gap_rows) <= 12
     monkeypatch.setattr(ContactTerm, "correct_prediction", lambda self, *a: None)
     monkeypatch.setattr(loadstep.Stepper, "soft_start", lambda self, state, control: (state, 0))
     rows, record = _squeeze(tmp_path, 80, "plain")

@@ -151,3 +151,18 @@ def test_scalar_derivatives_are_the_energy_derivatives(mu, alpha, rng):
         slow = (w.w1(l1, l2), w.w2(l1, l2), w.w11(l1, l2), w.w12(l1, l2))
         for f, s in zip(fast, slow):
             assert f == pytest.approx(float(s), rel=1e-12, abs=1e-14 * max(abs(v) for v in slow))
+
+
+def test_a_shot_gone_astray_reads_as_nan():
+    """The plain-float right-hand sides return NaN (as numpy did) for a negative stretch
+    or radius instead of complex numbers or exceptions escaping the integrator."""
+    from warpballoon.reference import PlatesProblem
+    from warpballoon.reference.ogden import MembraneEnergy
+
+    d = MembraneEnergy((0.6, 0.003, -0.01), (1.3, 5.0, -2.0)).scalar_derivatives()
+    assert all(np.isnan(v) for v in d(-0.5, 1.2)) and all(np.isnan(v) for v in d(1.2, 0.0))
+    prob = PlatesProblem(Ogden([0.6e6, 0.003e6, -0.01e6], [1.3, 5.0, -2.0]), 0.05, 3e-4, 2.0)
+    for y in ([-0.1, 1.5, 0.2, 0.0, 0.0], [0.5, 1e308, 0.2, 0.0, 0.0], [0.0, 1.5, 0.2, 0.0, 0.0]):
+        out = prob._free_rhs(0.3, np.array(y), 1.0)
+        assert all(isinstance(v, float) for v in out) and np.isnan(out).any(), y
+    assert np.isnan(prob._contact_rhs(0.3, np.array([-0.1, 1.5]))).any()

@@ -340,3 +340,51 @@ def test_chord_steps_reach_the_same_equilibrium(monkeypatch):
     for other in (rejected, plain):
         assert np.abs(chord.x - other.x).max() < 1e-7 * np.abs(plain.x).max()
         assert chord.pressure == pytest.approx(other.pressure, rel=1e-7)
+
+
+def test_a_failed_soft_start_is_not_retried_as_a_discarded_predictor(monkeypatch):
+    """First contact from rest with a prescribed ring: when the soft pass fails, the step
+    starts from the last state itself, so a failing stiff solve is not run a second time
+    from the same positions and counted as a discarded predictor (there was none)."""
+    from warpballoon.mesh import sphere as sphere_mesh
+
+    mesh = sphere_mesh(0.05, 6, 1)
+    contact = ContactTerm(mesh, Plane((0, 0, 0.0501), (0, 0, -1.0)), stiffness=1e3)
+    model = sphere_model(0.05, 3e-4, NeoHookean(1e5), 6, octants=1, extra_terms=[contact])
+    ring = mesh.node_sets["symmetry_z"]
+    model.bc.prescribe("ring", ring, lambda s: np.zeros((len(ring), 3)))
+    real, starts = loadstep.SOLVERS["newton"], []
+
+    def failing(model, state, control, **kw):
+        new, _ = real(model, state, control, **{**kw, "max_iter": 3})
+        if control.penalty_scale == 1.0:
+            starts.append(state.x.copy())
+        return new, False
+
+    monkeypatch.setitem(loadstep.SOLVERS, "newton", failing)
+    record = {}
+    with pytest.raises(loadstep.StepFailed):
+        continuation(model, model.initial_state(), "displacement", [0.002], max_cutbacks=0, record=record)
+    assert record["soft_contact_starts"] == 1 and record["predictor_discarded"] == 0
+    assert len(starts) == 1
+
+
+def test_single_threaded_blas_contexts_overlap():
+    """Contexts entered from several threads share the process-wide OpenBLAS limit: the
+    first out must not lift it while another is in, the last out restores it."""
+    from threadpoolctl import threadpool_info
+
+    def openblas():
+        return [i["num_threads"] for i in threadpool_info() if i["internal_api"] == "openblas"]
+
+    before = openblas()
+    if not before:
+        pytest.skip("numpy without OpenBLAS: nothing to limit")
+    a, b = linalg.single_threaded_blas(), linalg.single_threaded_blas()
+    a.__enter__()
+    b.__enter__()
+    assert set(openblas()) == {1}
+    a.__exit__(None, None, None)
+    assert set(openblas()) == {1}
+    b.__exit__(None, None, None)
+    assert openblas() == before

@@ -302,7 +302,9 @@ class ContactTerm(Term):
         return ContactHistory(**h), changed
 
     # ---- active set and predictor ---------------------------------------------------
-    def contacts(self, x: np.ndarray, load: float) -> int:
+    def penalty_contacts(self, x: np.ndarray, load: float) -> int:
+        if self.wall is not None:  # a compliant wall is physics: penalty_scale leaves it alone
+            return 0
         return int(np.count_nonzero(self.gaps(x, load)[0] < 0.0))
 
     def correct_prediction(self, before, load_before, last, load_last, guess, load):

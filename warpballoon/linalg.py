@@ -19,10 +19,12 @@ factorization of A and two right-hand sides (a Schur complement on the border).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import glob
 import os
 import sys
+import threading
 
 import numpy as np
 import scipy.sparse as sp
@@ -219,6 +221,11 @@ def make_solver(name: str = "auto"):
                          f"available: {available()}") from None
 
 
+_BLAS_LOCK = threading.Lock()
+_blas = {"users": 0, "limiter": None}
+
+
+@contextlib.contextmanager
 def single_threaded_blas():
     """A context in which numpy's OpenBLAS runs on one thread (``threadpoolctl``).
 
@@ -226,10 +233,23 @@ def single_threaded_blas():
     Newton's line search and Schur complement are long enough to be threaded), and a
     spinning worker takes the second core from MKL PARDISO's factorization: plates
     n = 160, 58 → 39 ms per factorization and 15 → 10 ms per solve in the run, the
-    contact phase 5.4 → 4.3 s.  MKL itself is left alone."""
+    contact phase 5.4 → 4.3 s.  MKL itself is left alone, and without OpenBLAS nothing
+    changes.  The limit is process-wide, so contexts entered from several threads share
+    it: the first sets it, the last restores it."""
     from threadpoolctl import ThreadpoolController
 
-    return ThreadpoolController().select(internal_api="openblas").limit(limits=1)
+    with _BLAS_LOCK:
+        if _blas["users"] == 0:
+            _blas["limiter"] = ThreadpoolController().select(internal_api="openblas").limit(limits=1)
+        _blas["users"] += 1
+    try:
+        yield
+    finally:
+        with _BLAS_LOCK:
+            _blas["users"] -= 1
+            if _blas["users"] == 0:
+                _blas["limiter"].restore_original_limits()
+                _blas["limiter"] = None
 
 
 def solve_bordered(solver, b: np.ndarray, g: float, f: np.ndarray, c: float) -> tuple[np.ndarray, float]:

@@ -362,6 +362,8 @@ def reference_frames(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     if cached is not None and cached[0] == key:
         return cached[1]
     frames = _reference_frames(mesh)
+    for a in frames:
+        a.setflags(write=False)  # shared by the terms and observables of this mesh
     mesh.__dict__["_reference_frames"] = (key, frames)
     return frames
 

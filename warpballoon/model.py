@@ -27,6 +27,7 @@ Units: m, N, J, Pa.
 from __future__ import annotations
 
 import dataclasses
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -113,9 +114,9 @@ class Term:
     def commit(self, x: np.ndarray, control: Control, history) -> tuple[Any, float]:
         return history, 0.0
 
-    def contacts(self, x: np.ndarray, load: float) -> int:
-        """How many nodes this term holds in contact at positions x with its colliders
-        posed at ``load`` (0 for a term without contact)."""
+    def penalty_contacts(self, x: np.ndarray, load: float) -> int:
+        """How many nodes this term holds at positions x, colliders posed at ``load``, with
+        a penalty that ``Control.penalty_scale`` softens (0 for a term without one)."""
         return 0
 
     def correct_prediction(self, before: np.ndarray, load_before: float, last: np.ndarray, load_last: float,
@@ -381,9 +382,9 @@ class Model:
             change = max(change, c)
         return new, change
 
-    def contacts(self, x: np.ndarray, load: float) -> int:
-        """Nodes in contact at positions x, colliders posed at ``load``, over all terms."""
-        return sum(t.contacts(x, load) for t in self.terms)
+    def penalty_contacts(self, x: np.ndarray, load: float) -> int:
+        """:meth:`Term.penalty_contacts` summed over all terms."""
+        return sum(t.penalty_contacts(x, load) for t in self.terms)
 
     def correct_prediction(self, before: "State", last: "State", guess: np.ndarray, load: float) -> np.ndarray:
         """``guess`` (a secant prediction of the positions at ``load`` from the converged
@@ -473,20 +474,25 @@ def _group_pairs(nodes: np.ndarray, t: sp.csr_matrix) -> tuple[np.ndarray, np.nd
 
 
 _GROUP_PATTERNS: dict = {}  # (nodes, basis) bytes -> the group's pattern; the newest two kept
+_GROUP_LOCK = threading.Lock()  # Models may be built in several threads (Dask workers)
 
 
 def _group_pattern(nodes: np.ndarray, t: sp.csr_matrix, t_key: bytes):
     """The sorted distinct keys of one group's pairs and where each pair falls among them,
     kept across Models (the balloon before and after contact share the membrane's)."""
     key = (nodes.tobytes(), nodes.shape, t_key)
-    found = _GROUP_PATTERNS.get(key)
+    with _GROUP_LOCK:
+        found = _GROUP_PATTERNS.get(key)
     if found is None:
         keys, entry, coeff = _group_pairs(nodes, t)
         uniq, inverse = np.unique(keys, return_inverse=True)
         found = (uniq, inverse.ravel(), entry, coeff)
-        if len(_GROUP_PATTERNS) >= 2:
-            _GROUP_PATTERNS.pop(next(iter(_GROUP_PATTERNS)))
-        _GROUP_PATTERNS[key] = found
+        for a in found:
+            a.setflags(write=False)  # shared by every Model with this pattern
+        with _GROUP_LOCK:
+            while len(_GROUP_PATTERNS) >= 2:
+                _GROUP_PATTERNS.pop(next(iter(_GROUP_PATTERNS)))
+            _GROUP_PATTERNS[key] = found
     return found
 
 

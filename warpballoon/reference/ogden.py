@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+NAN4 = (float("nan"),) * 4
+
 
 class MembraneEnergy:
     def __init__(self, mu, alpha):
@@ -56,14 +58,21 @@ class MembraneEnergy:
         terms = tuple(zip(map(float, self.mu), map(float, self.alpha)))
 
         def d(l1, l2):
+            # a shot gone astray reads as NaN, as it did in numpy (no complex powers of a
+            # negative stretch, no exception out of the integrator)
+            if not (l1 > 0.0 and l2 > 0.0):
+                return NAN4
             w1 = w2 = w11 = w12 = 0.0
             l12 = l1 * l2
-            for m, a in terms:
-                p1, p2, p3 = l1 ** a, l2 ** a, l12 ** -a
-                w1 += m * (p1 - p3) / l1
-                w2 += m * (p2 - p3) / l2
-                w11 += m * ((a - 1.0) * p1 + (a + 1.0) * p3) / (l1 * l1)
-                w12 += m * a * p3 / l12
+            try:
+                for m, a in terms:
+                    p1, p2, p3 = l1 ** a, l2 ** a, l12 ** -a
+                    w1 += m * (p1 - p3) / l1
+                    w2 += m * (p2 - p3) / l2
+                    w11 += m * ((a - 1.0) * p1 + (a + 1.0) * p3) / (l1 * l1)
+                    w12 += m * a * p3 / l12
+            except (OverflowError, ZeroDivisionError):
+                return NAN4
             return w1, w2, w11, w12
 
         return d

@@ -88,8 +88,21 @@ class PlatesProblem:
         self.p_amb = float(ambient) / self.p_scale
 
     # ---- meridian ODEs (scaled: R = 1, μ0 H = 1) ---------------------------------------
-    # (plain floats and math: these run ~10⁵ times per reference curve)
+    # (plain floats and math: these run ~10⁵ times per reference curve; a shot gone
+    # astray must read as NaN, as numpy's did, not raise out of the integrator)
     def _free_rhs(self, a, y, p):
+        try:
+            return self._free_rhs_floats(a, y, p)
+        except (OverflowError, ZeroDivisionError, ValueError):
+            return [math.nan] * 5
+
+    def _contact_rhs(self, a, y):
+        try:
+            return self._contact_rhs_floats(a, y)
+        except (OverflowError, ZeroDivisionError, ValueError):
+            return [math.nan] * 2
+
+    def _free_rhs_floats(self, a, y, p):
         rho, l1, phi = float(y[0]), float(y[1]), float(y[2])
         sa, ca = math.sin(a), math.cos(a)
         l2 = rho / sa
@@ -101,7 +114,7 @@ class PlatesProblem:
         dphi = l1 * (p - t2 * sphi / rho) / t1
         return [l1 * cphi, dl1, dphi, -l1 * sphi, math.pi * rho * rho * l1 * sphi]
 
-    def _contact_rhs(self, a, y):
+    def _contact_rhs_floats(self, a, y):
         rho, l1 = float(y[0]), float(y[1])
         sa, ca = math.sin(a), math.cos(a)
         l2 = rho / sa

@@ -91,7 +91,7 @@ class Stepper:
         """The start of a step that makes first contact, and the Newton iterations it took:
         ``state`` solved loosely with the contact penalty softened to ``SOFT_CONTACT``
         (path following in the penalty, after Hintermüller and Kunisch), or ``state``
-        itself if that fails.
+        itself (the same object) if that fails.
 
         From a contact-free state every node within the collider's travel penetrates, the
         stiff penalty holds that too large patch flat, and Newton releases it about one
@@ -100,10 +100,11 @@ class Stepper:
         stiff solve from there has only the boundary layer to settle."""
         if self.solver != "newton":
             return state, 0
+        start = state
         if self.model.bc.prescribed:
-            state = state.copy()
-            self.model.bc.apply_prescribed(state.x, self.model.mesh.vertices, control.load)
-        soft, ok = SOLVERS["newton"](self.model, state, control.at(penalty_scale=SOFT_CONTACT),
+            start = state.copy()
+            self.model.bc.apply_prescribed(start.x, self.model.mesh.vertices, control.load)
+        soft, ok = SOLVERS["newton"](self.model, start, control.at(penalty_scale=SOFT_CONTACT),
                                      tol=max(self.tol, SOFT_CONTACT_TOL), solver=self.linear, stats=self.stats,
                                      max_iter=self.max_iter)
         self.soft_starts += 1
@@ -283,15 +284,19 @@ def _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, tot
         cutbacks = discarded = fallbacks = 0
         while pending:
             load = pending[-1]
-            guess = _predict(model, history, load) or current
-            soft_iterations = 0
-            if model.contacts(current.x, current.load) == 0 and model.contacts(guess.x, load) > 0:
-                guess, soft_iterations = stepper.soft_start(guess, step_control(control, load, guess, gas))
+            predicted = _predict(model, history, load)
+            guess, soft_iterations = predicted or current, 0
+            # first contact without a predictor (a predicted step has the touch-down
+            # correction, and a soft pass after it measured no better): the rigid guess,
+            # the last state at the new load, decides
+            if predicted is None and model.penalty_contacts(current.x, current.load) == 0 \
+                    and model.penalty_contacts(current.x, load) > 0:
+                guess, soft_iterations = stepper.soft_start(current, step_control(control, load, current, gas))
             new, ok = stepper.solve(guess, step_control(control, load, guess, gas))
             new.iterations += soft_iterations
             fallbacks += new.extra.get("fire_fallbacks", 0)
-            if not ok and guess is not current:
-                discarded += 1
+            if not ok and guess is not current:  # a predictor or a soft start that led astray
+                discarded += predicted is not None
                 new, ok = stepper.solve(current, step_control(control, load, current, gas))
                 fallbacks += new.extra.get("fire_fallbacks", 0)
             if ok:

@@ -24,7 +24,8 @@ Chord steps: once a full step has cut the error a hundredfold (the quadratic bas
 next step first reuses the tangent already factorized; with e the error, it contracts by
 about e_previous · e / e_previous² = e / e_previous as well, so the closing iteration of
 a step (typically 1e-5 → 1e-10) needs neither a new Hessian nor a factorization.  It is
-kept only if it halves the error; otherwise the iteration goes on with a fresh tangent.
+kept only if it cuts the error tenfold; otherwise the iteration goes on with a fresh
+tangent.
 """
 
 from __future__ import annotations
