@@ -500,41 +500,25 @@ def _reduction_plan(node_sets: list[np.ndarray], t: sp.csr_matrix):
     """The sparse map from all block entries (concatenated, group by group) to the data
     of the upper triangle of Tᵀ K T, and its CSR pattern (see :func:`_group_pairs`).  The
     largest group's pattern is computed once per node set and basis; the others (contact
-    nodes, a subset of the membrane's pattern) are looked up in it."""
+    nodes, a subset of the membrane's pattern) are looked up in it, or widen it (a second
+    body's contact couples nodes no triangle shares)."""
     t = sp.csr_matrix(t)
     t.sort_indices()
     r = t.shape[1]
-    t_key = t.indptr.tobytes() + t.indices.tobytes() + t.data.tobytes()
-    sizes = [nd.size for nd in node_sets]
-    big = int(np.argmax(sizes))
+    big = int(np.argmax([nd.size for nd in node_sets]))
     nd = np.ascontiguousarray(node_sets[big], dtype=np.int64)
-    uniq, inverse, entry, coeff = _group_pattern(nd, t, t_key)
-    offsets = np.concatenate([[0], np.cumsum([9 * nd.shape[1] ** 2 * len(nd) for nd in node_sets])])
-    rows, cols, vals = [None] * len(node_sets), [None] * len(node_sets), [None] * len(node_sets)
-    rows[big], cols[big], vals[big] = inverse, entry + offsets[big], coeff
-    for g, nodes in enumerate(node_sets):
-        if g == big:
-            continue
-        keys, e, c = _group_pairs(np.asarray(nodes, dtype=np.int64), t)
-        pos = np.searchsorted(uniq, keys)
-        if np.any(pos >= len(uniq)) or np.any(uniq[np.minimum(pos, len(uniq) - 1)] != keys):
-            return _plan_from_pairs(node_sets, t)  # entries outside the largest group's pattern
-        rows[g], cols[g], vals[g] = pos, e + offsets[g], c
-    scatter = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                            shape=(len(uniq), offsets[-1]))
-    indptr = np.searchsorted(uniq // r, np.arange(r + 1)).astype(np.int32)
-    return scatter, (uniq % r).astype(np.int32), indptr, r
-
-
-def _plan_from_pairs(node_sets: list[np.ndarray], t: sp.csr_matrix):
-    """:func:`_reduction_plan` over the union of every group's pattern."""
-    r = t.shape[1]
-    offsets = np.concatenate([[0], np.cumsum([9 * nd.shape[1] ** 2 * len(nd) for nd in node_sets])])
-    parts = [_group_pairs(np.asarray(nd, dtype=np.int64), t) for nd in node_sets]
-    keys = np.concatenate([k for k, _, _ in parts])
-    uniq, inverse = np.unique(keys, return_inverse=True)
-    entry = np.concatenate([e + offsets[g] for g, (_, e, _) in enumerate(parts)])
-    scatter = sp.csr_matrix((np.concatenate([c for _, _, c in parts]), (inverse.ravel(), entry)),
+    uniq, inverse, entry, coeff = _group_pattern(nd, t, t.indptr.tobytes() + t.indices.tobytes() + t.data.tobytes())
+    groups = [(None, entry, coeff) if g == big else _group_pairs(np.asarray(nodes, dtype=np.int64), t)
+              for g, nodes in enumerate(node_sets)]
+    extra = [k for k, _, _ in groups if k is not None]
+    if extra and not np.all(np.isin(np.concatenate(extra), uniq)):
+        keys = uniq[inverse]
+        uniq = np.unique(np.concatenate([keys, *extra]))
+        inverse = np.searchsorted(uniq, keys)
+    rows = [inverse if k is None else np.searchsorted(uniq, k) for k, _, _ in groups]
+    offsets = np.cumsum([0] + [9 * nodes.shape[1] * nodes.size for nodes in node_sets])  # m (3k)² entries each
+    scatter = sp.csr_matrix((np.concatenate([c for _, _, c in groups]),
+                             (np.concatenate(rows), np.concatenate([e + o for (_, e, _), o in zip(groups, offsets)]))),
                             shape=(len(uniq), offsets[-1]))
     indptr = np.searchsorted(uniq // r, np.arange(r + 1)).astype(np.int32)
     return scatter, (uniq % r).astype(np.int32), indptr, r

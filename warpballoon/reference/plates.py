@@ -32,6 +32,7 @@ which for frictionless contact equals p π ρ_c².  Units: m, Pa, N, m³.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -54,6 +55,20 @@ class PlatesSolution:
     contact_radius: float       # m
     equator_radius: float       # m
     profile: dict = field(default_factory=dict)  # alpha, stretch_meridional, stretch_hoop, rho, z
+
+
+def _nan_if_astray(size: int):
+    """A right-hand side that returns NaN where its plain-float arithmetic fails (a shot
+    gone astray), as numpy's did, instead of raising out of the integrator."""
+    def wrap(rhs):
+        @functools.wraps(rhs)
+        def guarded(*args):
+            try:
+                return rhs(*args)
+            except (OverflowError, ZeroDivisionError, ValueError):
+                return [math.nan] * size
+        return guarded
+    return wrap
 
 
 class PlatesProblem:
@@ -88,21 +103,9 @@ class PlatesProblem:
         self.p_amb = float(ambient) / self.p_scale
 
     # ---- meridian ODEs (scaled: R = 1, μ0 H = 1) ---------------------------------------
-    # (plain floats and math: these run ~10⁵ times per reference curve; a shot gone
-    # astray must read as NaN, as numpy's did, not raise out of the integrator)
+    # (plain floats and math: these run ~10⁵ times per reference curve)
+    @_nan_if_astray(5)
     def _free_rhs(self, a, y, p):
-        try:
-            return self._free_rhs_floats(a, y, p)
-        except (OverflowError, ZeroDivisionError, ValueError):
-            return [math.nan] * 5
-
-    def _contact_rhs(self, a, y):
-        try:
-            return self._contact_rhs_floats(a, y)
-        except (OverflowError, ZeroDivisionError, ValueError):
-            return [math.nan] * 2
-
-    def _free_rhs_floats(self, a, y, p):
         rho, l1, phi = float(y[0]), float(y[1]), float(y[2])
         sa, ca = math.sin(a), math.cos(a)
         l2 = rho / sa
@@ -114,7 +117,8 @@ class PlatesProblem:
         dphi = l1 * (p - t2 * sphi / rho) / t1
         return [l1 * cphi, dl1, dphi, -l1 * sphi, math.pi * rho * rho * l1 * sphi]
 
-    def _contact_rhs_floats(self, a, y):
+    @_nan_if_astray(2)
+    def _contact_rhs(self, a, y):
         rho, l1 = float(y[0]), float(y[1])
         sa, ca = math.sin(a), math.cos(a)
         l2 = rho / sa

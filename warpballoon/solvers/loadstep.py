@@ -87,6 +87,13 @@ class Stepper:
         except linalg.SingularMatrix:
             return None
 
+    def _posed(self, state: State, load: float) -> State:
+        """A copy of ``state`` with the prescribed displacements of ``load`` applied."""
+        state = state.copy()
+        if self.model.bc.prescribed:
+            self.model.bc.apply_prescribed(state.x, self.model.mesh.vertices, load)
+        return state
+
     def soft_start(self, state: State, control: Control) -> tuple[State, int]:
         """The start of a step that makes first contact, and the Newton iterations it took:
         ``state`` solved loosely with the contact penalty softened to ``SOFT_CONTACT``
@@ -100,11 +107,7 @@ class Stepper:
         stiff solve from there has only the boundary layer to settle."""
         if self.solver != "newton":
             return state, 0
-        start = state
-        if self.model.bc.prescribed:
-            start = state.copy()
-            self.model.bc.apply_prescribed(start.x, self.model.mesh.vertices, control.load)
-        soft, ok = SOLVERS["newton"](self.model, start, control.at(penalty_scale=SOFT_CONTACT),
+        soft, ok = SOLVERS["newton"](self.model, self._posed(state, control.load), control.at(penalty_scale=SOFT_CONTACT),
                                      tol=max(self.tol, SOFT_CONTACT_TOL), solver=self.linear, stats=self.stats,
                                      max_iter=self.max_iter)
         self.soft_starts += 1
@@ -132,10 +135,7 @@ class Stepper:
     def solve(self, state: State, control: Control) -> tuple[State, bool]:
         """Solve ``control`` from ``state``; with history-dependent terms (friction) commit
         and re-solve until the history is a fixed point (at most ``max_lag`` passes)."""
-        state = state.copy()
-        if self.model.bc.prescribed:
-            self.model.bc.apply_prescribed(state.x, self.model.mesh.vertices, control.load)
-        new, iterations, fallbacks = state, 0, 0
+        new, iterations, fallbacks = self._posed(state, control.load), 0, 0
         for passes in range(1, max(1, self.max_lag) + 1):
             new, ok, fb = self._once(new, control)
             iterations += new.iterations

@@ -140,9 +140,9 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
         if err < tol:
             it -= 1
             break
+        fr = tt @ f.ravel()
+        b = tt @ model.volume_gradient(x).ravel() if mode != "pressure" else None
         if chord:
-            fr = tt @ f.ravel()
-            b = tt @ model.volume_gradient(x).ravel() if mode != "pressure" else None
             try:
                 dq, dp = bordered_step(fr, c, b)
             except linalg.SingularMatrix:
@@ -160,11 +160,8 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
         a = model.reduced_hessian(x, control.at(pressure=p), history)
         stats.hessian += time.perf_counter() - t0
         stats.iterations += 1
-        fr = tt @ f.ravel()
         on_diag = np.flatnonzero(np.repeat(np.arange(a.shape[0]), np.diff(a.indptr)) == a.indices)
         diag = np.abs(a.data[on_diag])
-        if mode != "pressure":
-            b = tt @ model.volume_gradient(x).ravel()
         accepted = False
         for _attempt in range(6):
             # the damping has a floor: nodes held only by slack or wrinkled (tension-field)
@@ -180,7 +177,7 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
                 solver.factorize(a_s)
                 stats.factorize += time.perf_counter() - t0
                 stats.factorizations += 1
-                dq, dp = bordered_step(fr, c, b if mode != "pressure" else None)
+                dq, dp = bordered_step(fr, c, b)
             except linalg.SingularMatrix:
                 dq = None
             if dq is not None and np.all(np.isfinite(dq)) and np.isfinite(dp):
