@@ -298,11 +298,14 @@ def meridian_profile(model: Model, state, r0: float, n_bins: int = 36) -> dict:
 
 
 class References:
-    """The ODE references traced once and interpolated in plate displacement."""
+    """The ODE references traced once and interpolated in plate displacement.  The ODE
+    counts the displacement from first touch; the scene's plate starts ``plate_start_gap``
+    above the pole, so every look-up is shifted by it (no reference before touch)."""
 
     def __init__(self, mat, p: dict, no_slip: bool, progress: bool = False):
         prob = PlatesProblem(mat, p["radius"], p["thickness"], p["stretch"], gas=p["gas"], gamma=p["gamma"],
                              ambient=p["ambient_pressure"])
+        self.offset = float(p["plate_start_gap"])
         self.curves = {}
         angles = np.linspace(0.0, 1.0, 26)
         with tqdm(total=len(angles) + (90 if no_slip else 0), desc=f"{NAME} ODE references", disable=not progress,
@@ -311,9 +314,13 @@ class References:
             if no_slip:
                 self.curves["no_slip"] = prob.no_slip(angle_max=0.9, n_steps=90, on_step=lambda s: bar.update(1))
 
+    def displacements(self, kind: str) -> np.ndarray:
+        """The scene's plate displacements (m) of the reference solutions of ``kind``."""
+        return np.array([s.plate_displacement for s in self.curves[kind]]) + self.offset
+
     def at(self, kind: str, displacement: float) -> dict:
         sols = self.curves[kind]
-        d = np.array([s.plate_displacement for s in sols])
+        d = self.displacements(kind)
         out = {}
         for key in ("plate_force", "contact_radius", "equator_radius", "pressure", "volume"):
             v = np.array([getattr(s, key) for s in sols])
@@ -322,9 +329,7 @@ class References:
         return out
 
     def profile(self, kind: str, displacement: float) -> dict:
-        sols = self.curves[kind]
-        d = np.array([s.plate_displacement for s in sols])
-        return sols[int(np.argmin(np.abs(d - displacement)))].profile
+        return self.curves[kind][int(np.argmin(np.abs(self.displacements(kind) - displacement)))].profile
 
 
 def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bool) -> dict:
@@ -426,9 +431,8 @@ def _plot_run(out, p, mu, rows, refs):
                    "style": "points"}]
         if refs is not None:
             for kind in refs.curves:
-                sols = refs.curves[kind]
-                curves.append({"x": [100 * s.plate_displacement for s in sols],
-                               "y": [getattr(s, key) for s in sols], "label": f"ODE reference, {kind}"})
+                curves.append({"x": 100 * refs.displacements(kind), "y": [getattr(s, key) for s in refs.curves[kind]],
+                               "label": f"ODE reference, {kind}"})
         plot_curves(out / f"{key}.png", "plate displacement [cm]", f"{label} [{unit}]", curves,
                     f"Balloon between plates, {p['gas']} gas")
 

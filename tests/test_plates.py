@@ -193,3 +193,19 @@ def test_newton_iterations_do_not_grow_with_the_mesh(tmp_path, monkeypatch):
     for a, b in zip(runs[80][0], rows):
         for key in ("plate_force_N", "contact_radius_m", "pressure_Pa", "equator_radius_m"):
             assert a[key] == pytest.approx(b[key], rel=1e-7), key
+
+
+def test_references_start_where_the_plate_touches(tmp_path):
+    """With ``plate_start_gap`` the plate touches after that much travel; the ODE counts
+    its displacement from touch.  The references were compared at the plate's own
+    displacement, so every contact row was reported 100 % off."""
+    execute(plates, ["steps=8", "vtu=false", "plate_start_gap=0.012"], tmp_path, progress=False)
+    rows = _rows(tmp_path / "observables.csv")
+    before = [r for r in rows if 0 < r["plate_displacement_m"] < 0.012]
+    assert before and all(r["plate_force_N"] == 0 and not np.isfinite(r["frictionless_plate_force_N"] or np.nan)
+                          for r in before)
+    errs = _errors([dict(r, plate_displacement_m=r["plate_displacement_m"] - 0.012) for r in rows
+                    if r["plate_displacement_m"] > 0.012], "frictionless", ("plate_force_N", "contact_radius_m"))
+    assert len(errs) >= 3
+    for e in errs:
+        assert abs(e["plate_force_N"]) < 0.015 and abs(e["contact_radius_m"]) < 0.02, e
