@@ -77,7 +77,7 @@ from warpballoon.materials import make_material
 from warpballoon.model import Control, Model
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import PlatesProblem, sphere_pressure
-from warpballoon.scene import Param, script_main
+from warpballoon.scene import Param, check_accuracy, length, script_main
 from warpballoon.setups import sphere_model
 from warpballoon.solvers.loadstep import StepFailed, continuation
 
@@ -100,7 +100,8 @@ PARAMETERS = [
           "0 = gauge-pressure gas law, 101325 = a real sealed balloon in air"),
     Param("max_displacement", 0.0425, "m", "final plate displacement"),
     Param("steps", 17, "-", "uniform displacement steps (0.63, 2.13 and 4.25 cm are added)"),
-    Param("profile_at", (0.0063, 0.0213, 0.0425), "m", "plate displacements with meridian profiles"),
+    Param("profile_at", (), "m", "plate displacements with meridian profiles (none given: the Table 2 loads "
+          "0.63, 2.13, 4.25 cm within max_displacement, else max_displacement)"),
     Param("plate_start_gap", 0.0, "m", "gap between the plate and the pole before the squeeze"),
     Param("penetration", 0.002, "-", "allowed penetration as a fraction of the element size"),
     Param("membrane_law", "tension_field", "-", "tension_field (wrinkling relaxation) or plain"),
@@ -128,7 +129,8 @@ def check(p: dict) -> None:
     for key in ("radius", "thickness", "max_displacement", "c10", "stretch", "penetration", "pole_grading",
                 "gamma", "plate_start_gap", "ambient_pressure", "c01"):
         _finite(p, key)
-    for key in ("radius", "thickness", "max_displacement", "c10"):
+    length(p, "radius", "thickness")
+    for key in ("max_displacement", "c10"):
         if p[key] <= 0:
             raise ValueError(f"{key} must be positive, got {p[key]}")
     if p["thickness"] >= p["radius"]:
@@ -158,7 +160,7 @@ def check(p: dict) -> None:
     for key, low in (("n", 4), ("steps", 1), ("preinflation_steps", 1)):
         if isinstance(p[key], bool) or not isinstance(p[key], int) or p[key] < low:
             raise ValueError(f"{key} must be an integer >= {low}, got {p[key]!r}")
-    bad = [d for d in p["profile_at"] if not (0 <= d <= p["max_displacement"] + 1e-12)]
+    bad = [d for d in profile_displacements(p) if not (0 <= d <= p["max_displacement"] + 1e-12)]
     if bad:
         raise ValueError(f"profile_at {bad} m must lie within [0, max_displacement = {p['max_displacement']}] m")
     mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
@@ -221,9 +223,17 @@ def size_estimate(p: dict) -> dict:
     return {"nodes": nodes, "triangles": p["n"] ** 2, "node_steps": nodes * steps}
 
 
+def profile_displacements(p: dict) -> tuple:
+    """The plate displacements (m) of the meridian profiles: ``profile_at``, or where the
+    user gave none the Table 2 loads within reach (the final displacement if none is)."""
+    if p["profile_at"]:
+        return p["profile_at"]
+    return tuple(d for d in PAPER_TABLE2 if d <= p["max_displacement"] + 1e-12) or (p["max_displacement"],)
+
+
 def schedule(p: dict) -> np.ndarray:
     d = np.linspace(0.0, p["max_displacement"], p["steps"] + 1)[1:]
-    extra = [v for v in (0.0063, 0.0213, 0.0425, *p["profile_at"]) if v <= p["max_displacement"] + 1e-12]
+    extra = [v for v in (*PAPER_TABLE2, *profile_displacements(p)) if v <= p["max_displacement"] + 1e-12]
     return np.unique(np.round(np.concatenate([d, extra]), 12))
 
 
@@ -355,7 +365,7 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
     csv_writer = ObservablesCSV(out / "observables.csv")
     rec = RunRecorder(csv_writer, model, out / "vtu" if p["vtu"] else None)
     rows, profiles = [], {}
-    profile_at = [d for d in p["profile_at"] if d <= p["max_displacement"] + 1e-12]
+    profile_at = profile_displacements(p)
 
     def on_step(k, s):
         d = float(s.load)
@@ -459,6 +469,11 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
                      if r[f"{kind}_{key}_{unit}"] is not None and np.isfinite(r[f"{kind}_{key}_{unit}"])]
                 errs[key] = float(np.max(np.abs(e))) if e else None
             entry[f"max_error_vs_{kind}"] = errs
+            # global measures (the contact radius is off by up to an element where the patch starts)
+            for key, limit in (("equator_radius", 0.01), ("pressure", 0.01), ("plate_force", 0.05)):
+                if errs[key] is not None:
+                    check_accuracy(errs[key], f"mu = {res['friction']:g}: the {key.replace('_', ' ')}", limit,
+                                   f"use a larger n than {p['n']}")
             if res["friction"] == 0 or np.isinf(res["friction"]):
                 report.append(f"mu = {res['friction']:g}: largest deviation from the {kind} reference: " +
                               ", ".join(f"{k} {100 * v:.2f} %" for k, v in errs.items() if v is not None))
@@ -474,6 +489,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     _table2(out, p, results, refs)
     _profile_figures(out, p, results, refs)
     summary["report"] = report
+    summary["profile_displacements_m"] = list(profile_displacements(p))
     return summary
 
 
@@ -506,7 +522,7 @@ def _profile_figures(out, p, results, refs):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    for dp in p["profile_at"]:
+    for dp in profile_displacements(p):
         have = [r for r in results if dp in r["profiles"]]
         if not have:
             continue

@@ -20,7 +20,7 @@ from warpballoon.io import ObservablesCSV, RunRecorder
 from warpballoon.materials import Ogden
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
-from warpballoon.scene import Param, at_least, positive, script_main
+from warpballoon.scene import Param, at_least, check_accuracy, length, positive, script_main
 from warpballoon.setups import tube_model
 from warpballoon.solvers.loadstep import continuation
 
@@ -44,7 +44,10 @@ PARAMETERS = [
 
 
 def check(p: dict) -> None:
-    positive(p, "radius", "length", "max_pressure", "thicknesses", "strain_limit")
+    length(p, "radius", "length", "thicknesses")
+    if not max(p["thicknesses"]) < p["radius"]:
+        raise ValueError(f"thicknesses {p['thicknesses']} m must be far below the radius {p['radius']} m (a membrane)")
+    positive(p, "max_pressure", "strain_limit")
     at_least(p, "n_theta", 2)
     at_least(p, "n_z", 1)
     at_least(p, "steps", 1)
@@ -99,9 +102,12 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
                            "max_pressure_error": max(abs(r["pressure_error"]) for r in rows[1:]),
                            "final_hoop_stretch": rows[-1]["stretch"],
                            "reference_final_hoop_stretch": cylinder_hoop_stretch(mat, p["radius"], h, p["max_pressure"])}
-            report.append(f"{case}: strain {100 * p['strain_limit']:.0f} % at "
-                          f"{'%.0f Pa' % at_limit if at_limit else 'not reached'} (reference {ref_limit:.0f} Pa); "
+            reached = (f"at {at_limit:.0f} Pa" if at_limit is not None else
+                       f"not reached up to {p['max_pressure']:.0f} Pa (largest {100 * strain[-1]:.0f} %)")
+            report.append(f"{case}: strain {100 * p['strain_limit']:.0f} % {reached} (reference {ref_limit:.0f} Pa); "
                           f"largest p error {100 * cases[case]['max_pressure_error']:.3f} %")
+            check_accuracy(cases[case]["max_pressure_error"], f"{case}: the simulated p(λ)", 0.02,
+                           f"use a larger n_theta than {p['n_theta']}")
             curves.append({"x": [r["max_principal_strain"] * 100 for r in rows], "y": pres / 1e3,
                            "label": f"{h * 1e6:g} µm", "style": "points", "color": f"C{len(cases) - 1}"})
             lam_ref = np.linspace(1.0, max(rows[-1]["stretch"], 1.01), 200)

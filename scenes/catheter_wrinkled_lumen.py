@@ -109,7 +109,7 @@ from warpballoon.model import Model
 from warpballoon.plots import plot_curves, render_cross_sections
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.reference.hgo import URETHRA_WALLS, bilayer_tube_pressure, ring_pressure
-from warpballoon.scene import Param, script_main
+from warpballoon.scene import Param, ignored, length, script_main
 from warpballoon.sensing import StrainSensors, contact_measures, lumped_estimates, nodal_gaps
 from warpballoon.setups import tube_mesh, tube_model
 from warpballoon.solvers.loadstep import StepFailed, continuation
@@ -159,10 +159,22 @@ PARAMETERS = [
 ]
 
 
+CONTINUUM_ONLY = ("axial_stretch", "dense_thickness", "outer_radius", "tissue_dense_elements", "tissue_loose_elements",
+                  "bulk_modulus")
+
+
 def check(p: dict) -> None:
-    for key in ("mean_radius", "distance", "thickness", "max_pressure", "fine_step", "penetration"):
+    length(p, "mean_radius", "distance", "thickness")
+    for key in ("max_pressure", "fine_step", "penetration"):
         if not p[key] > 0:
             raise ValueError(f"{key} must be positive, got {p[key]}")
+    if p["tissue"] != "continuum":
+        ignored(p, PARAMETERS, CONTINUUM_ONLY, f"tissue={p['tissue']}", "tissue=continuum")
+    if p["tissue"] != "compliant":
+        ignored(p, PARAMETERS, ["wall_law"], f"tissue={p['tissue']}", "tissue=compliant")
+    else:
+        ignored(p, PARAMETERS, ["penetration"], "tissue=compliant (its wall law sets the give)",
+                "tissue=rigid or tissue=continuum")
     if not 0 <= p["aspect"] < p["mean_radius"] - p["distance"]:
         raise ValueError(f"aspect must lie in [0, mean_radius - distance), got {p['aspect']} m")
     if p["tissue"] not in ("rigid", "compliant", "continuum"):
@@ -206,6 +218,9 @@ def check(p: dict) -> None:
         raise ValueError("n_theta must be >= 8 and growth > 1")
     if not p["fine_until"] >= 0 or any(not v >= 0 for v in p["render_at"]):
         raise ValueError(f"fine_until and render_at must be >= 0 Pa, got {p['fine_until']} and {p['render_at']}")
+    beyond = [v for v in p["render_at"] if v > p["max_pressure"]]
+    if beyond and p["render_at"] != next(q.default for q in PARAMETERS if q.name == "render_at"):
+        raise ValueError(f"render_at {beyond} Pa lies beyond max_pressure = {p['max_pressure']} Pa: never reached")
     Ogden(p["mu"], p["alpha"])
     if p["tissue"] == "continuum":  # last: it solves the pre-stretch (cached for the run)
         tip = float(prestretched_tissue(_tissue_key(p))[2].min())

@@ -17,7 +17,8 @@ from warpballoon.io import ObservablesCSV, RunRecorder
 from warpballoon.materials import make_material
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import sphere_limit_point, sphere_pressure
-from warpballoon.scene import Param, at_least, check_material, one_of, positive, script_main
+from warpballoon.scene import (Param, at_least, caution, check_accuracy, check_material, ignored, length, one_of,
+                               positive, script_main)
 from warpballoon.setups import sphere_model
 from warpballoon.solvers.loadstep import continuation
 
@@ -42,11 +43,20 @@ PARAMETERS = [
 ]
 
 
+MAX_PRESSURE_ERROR = 0.02  # p(λ) further off the closed form: the mesh is too coarse (n = 12: 0.46 %)
+
+
 def check(p: dict) -> None:
-    positive(p, "radius", "thickness", "max_pressure")
+    length(p, "radius", "thickness")
+    if not p["thickness"] < p["radius"]:
+        raise ValueError(f"thickness {p['thickness']} m must be far below the radius {p['radius']} m (a membrane)")
+    positive(p, "max_pressure")
     if not p["max_stretch"] > 1:
         raise ValueError(f"max_stretch must exceed 1, got {p['max_stretch']}")
     one_of(p, "control", ("volume", "pressure"))
+    other = "pressure" if p["control"] == "volume" else "volume"
+    ignored(p, PARAMETERS, ["max_pressure" if other == "pressure" else "max_stretch"], f"control={p['control']}",
+            f"control={other}")
     at_least(p, "n", 1)
     at_least(p, "steps", 1)
     check_material(p, PARAMETERS)
@@ -109,7 +119,12 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
                    title=f"Spherical balloon, {p['material']}, {p['control']} control, final state",
                    bar_label="largest principal stretch λ1 [-]")
     errs = [abs(r["pressure_error"]) for r in rows[1:]]
+    check_accuracy(max(errs), "the simulated p(λ)", MAX_PRESSURE_ERROR, f"use a larger n than {p['n']}")
     limit = sphere_limit_point(mat, p["radius"], p["thickness"])
+    if p["control"] == "pressure" and limit is not None and p["max_pressure"] > limit[1]:
+        caution(f"the pressure schedule (up to {p['max_pressure']:.6g} Pa) passes the closed-form pressure maximum "
+                f"{limit[1]:.6g} Pa at λ = {limit[0]:.4f}: pressure control cannot follow the curve beyond it "
+                f"(use control=volume)")
     return {"max_pressure_error": max(errs), "limit_point": limit, "simulation_wall_time_s": wall,
             "report": [f"{p['material']} sphere: largest p(λ) error {100 * max(errs):.3f} % over {len(errs)} steps "
                        f"up to λ = {rows[-1]['stretch']:.3f}" + (f"; limit point λ = {limit[0]:.4f}, "

@@ -47,6 +47,7 @@ from .solvers.loadstep import SnapThrough
 BYTES_PER_NODE = 24_000
 BASE_BYTES = 400e6
 SECONDS_PER_NODE_STEP = 1.0e-3
+MAX_ESTIMATED_SECONDS = 6 * 3600.0  # a longer run needs --allow-large: it is more likely a typo than a plan
 
 VERBOSE = False  # set by the CLI's -v / --verbose
 
@@ -62,6 +63,25 @@ class Param:
 
 class BadInput(ValueError):
     """Refused before anything was written (exit code 2)."""
+
+
+class RunWarning(UserWarning):
+    """A run that finished but whose result needs a caveat (a mesh too coarse for its
+    measured error, a load schedule past a limit point): :func:`execute` records each
+    in ``summary.json`` (``warnings``) and shows it on screen."""
+
+
+def caution(message: str) -> None:
+    """Record ``message`` as a :class:`RunWarning` of the run in progress."""
+    warnings.warn(RunWarning(message), stacklevel=2)
+
+
+def check_accuracy(error: float, what: str, limit: float, hint: str) -> None:
+    """A :class:`RunWarning` when the relative ``error`` against a reference exceeds
+    ``limit``: the mesh (or step) is too coarse to trust the run's numbers."""
+    if not abs(error) <= limit:
+        caution(f"{what} differs from the reference by {100 * abs(error):.3g} % (more than {100 * limit:g} %): "
+                f"the mesh is too coarse to be trusted; {hint}")
 
 
 def _allows_inf(p: Param) -> bool:
@@ -173,17 +193,50 @@ def one_of(p: dict, key: str, choices) -> None:
 MATERIAL_KEYS = {"neo_hookean": ("c10",), "mooney_rivlin": ("c10", "c01"), "ogden": ("mu", "alpha")}
 
 
+def _default(parameters: list[Param], key: str):
+    return next(q.default for q in parameters if q.name == key)
+
+
+def ignored(p: dict, parameters: list[Param], keys, setting: str, used_by: str) -> None:
+    """Refuse a value of any of ``keys`` other than its default: ``setting`` (e.g.
+    ``control=volume``) ignores them, they are ``used_by`` (e.g. ``control=pressure``)."""
+    for key in keys:
+        if key in p and p[key] != _default(parameters, key):
+            raise BadInput(f"{key} is used only with {used_by}; {setting} would ignore it "
+                           f"(leave {key} out, or set {used_by})")
+
+
 def check_material(p: dict, parameters: list[Param]) -> None:
     """A known ``material``, and no constant set that it would ignore (e.g. Ogden ``mu``
     with ``material=neo_hookean``): such a value differs from its default."""
     one_of(p, "material", [m for m in MATERIAL_KEYS if all(k in p for k in MATERIAL_KEYS[m])])
-    defaults = {q.name: q.default for q in parameters}
     used = MATERIAL_KEYS[p["material"]]
     for key in ("c10", "c01", "mu", "alpha"):
-        if key in p and key not in used and p[key] != defaults[key]:
+        if key in p and key not in used and p[key] != _default(parameters, key):
             users = [m for m, keys in MATERIAL_KEYS.items() if key in keys]
             raise BadInput(f"{key} is a constant of {' and '.join(users)} only; material={p['material']} "
                            f"would ignore it (set material={users[0]} or leave {key} out)")
+    if p["material"] == "mooney_rivlin" and p["c01"] < 0:
+        # W = C10 (I1 − 3) + C01 (I2 − 3) with C01 < 0 loses strong ellipticity at finite
+        # stretch: the membrane tension stops rising and the steps fail far from any limit
+        raise BadInput(f"c01 must be >= 0 for mooney_rivlin, got {p['c01']} (C01 < 0 makes the material "
+                       f"unstable at finite stretch)")
+
+
+# lengths outside this range overflow a volume (R³) or drown in round-off next to the others
+LENGTH_RANGE = (1e-9, 1e3)
+MAX_TOL = 1e-3  # a looser residual tolerance leaves steps far from equilibrium (tol=1e6 ran 48× off)
+
+
+def length(p: dict, *keys: str) -> None:
+    """Each of ``keys`` a positive length (m) within :data:`LENGTH_RANGE`."""
+    positive(p, *keys)
+    low, high = LENGTH_RANGE
+    for key in keys:
+        values = p[key] if isinstance(p[key], tuple) else (p[key],)
+        if not all(low <= v <= high for v in values):
+            raise BadInput(f"{key} = {p[key]} m lies outside {low:g} ... {high:g} m, the range of lengths "
+                           f"warpballoon is built for (SI units: metres)")
 
 
 def common_checks(p: dict) -> None:
@@ -191,8 +244,9 @@ def common_checks(p: dict) -> None:
         from .solvers.loadstep import SOLVERS
 
         one_of(p, "solver", sorted(SOLVERS))
-    if "tol" in p:
-        at_least(p, "tol", 0.0)
+    if "tol" in p and not 0.0 <= p["tol"] <= MAX_TOL:
+        raise BadInput(f"tol must lie in [0, {MAX_TOL:g}] (0: the solver's default), got {p['tol']}; "
+                       f"a looser tolerance ends steps far from equilibrium")
 
 
 # --- size guard ---------------------------------------------------------------------------
@@ -244,6 +298,10 @@ def check_size(scene, p: dict, allow_large: bool = False) -> dict | None:
                        f"{_fmt_bytes(est['memory_bytes'])} of memory and roughly {_fmt_time(est['time_s'])}; "
                        f"only {_fmt_bytes(free)} is free. Use a coarser mesh, or pass --allow-large "
                        f"(allow_large=True) to run it anyway")
+    if est["time_s"] > MAX_ESTIMATED_SECONDS:
+        raise BadInput(f"this run ({est['nodes']:.3g} nodes, {est['node_steps']:.3g} node-steps) would take up to "
+                       f"{_fmt_time(est['time_s'])} (a pessimistic estimate); use fewer steps or a coarser mesh, "
+                       f"or pass --allow-large (allow_large=True) to run it anyway")
     return est
 
 
@@ -370,17 +428,19 @@ def execute(scene, sets, out, progress: bool = True, overwrite: bool = False, al
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", SnapThrough)
+                warnings.simplefilter("always", RunWarning)
                 summary.update(scene.run(params, out, progress) or {})
         finally:
             # outside the recording context: shown there, each would be recorded again into
             # the list being shown (a loop that filled the memory)
-            jumps = [w.message for w in caught if issubclass(w.category, SnapThrough)]
-            summary["snap_through"] = [j.record for j in jumps if j.record]
+            ours = [w.message for w in caught if issubclass(w.category, (SnapThrough, RunWarning))]
+            summary["snap_through"] = [w.record for w in ours if isinstance(w, SnapThrough) and w.record]
+            summary["warnings"] = [str(w) for w in ours]
             for w in caught:  # the rest are not ours to swallow
-                if not issubclass(w.category, SnapThrough):
+                if not issubclass(w.category, (SnapThrough, RunWarning)):
                     warnings.showwarning(w.message, w.category, w.filename, w.lineno)
-            for j in jumps:
-                print(f"warning: {j}", file=sys.stderr)
+            for w in ours:
+                print(f"warning: {w}", file=sys.stderr)
         summary["status"] = "ok"
     except BaseException as exc:  # the summary records why, the caller still sees the error
         summary["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"

@@ -132,12 +132,19 @@ class Stepper:
         polished.iterations += new.iterations + relaxed.iterations
         return polished, ok, 1
 
+    def _inverted(self, state: State) -> bool:
+        """An equilibrium that encloses a negative volume under a positive pressure: the
+        membrane has passed through itself (its energy does not see a triangle flip), as
+        Newton does when a step leaps past a limit point with no branch within reach."""
+        return self.model.pressure is not None and state.pressure > 0.0 and state.volume < 0.0
+
     def solve(self, state: State, control: Control) -> tuple[State, bool]:
         """Solve ``control`` from ``state``; with history-dependent terms (friction) commit
         and re-solve until the history is a fixed point (at most ``max_lag`` passes)."""
         new, iterations, fallbacks = self._posed(state, control.load), 0, 0
         for passes in range(1, max(1, self.max_lag) + 1):
             new, ok, fb = self._once(new, control)
+            ok = ok and not self._inverted(new)
             iterations += new.iterations
             fallbacks += fb
             new.iterations = iterations
@@ -183,21 +190,24 @@ def snap_through(stepper: "Stepper", before: State, new: State, factor: float = 
     and than twice the tangent's prediction is walked again from ``before`` in
     ``substeps`` equal sub-steps; it is a jump if one of them still changes the volume by
     more than ``factor`` times its own prediction (on a smooth branch a sub-step's change
-    shrinks with the sub-step).
+    shrinks with the sub-step), ``resolved`` then.  A sub-step that does not converge is
+    a jump too: just past a limit point there is no equilibrium near the branch, so
+    Newton from the last sub-step has nothing to converge to.  Its record brackets the
+    jump between the last converged sub-step and the step's end (``resolved: false``).
     """
     if not _leap(before, new, 2.0, floor):
         return None
     current = before
     for p in np.linspace(before.load, new.load, substeps + 1)[1:]:
         sub, ok = stepper.solve(current, Control(pressure=p, load=p))
-        if not ok:
-            return None  # cannot tell: say nothing rather than something wrong
-        sub.load = p
-        sub.extra["dvolume_dpressure"] = stepper.volume_compliance(sub)
-        if _leap(current, sub, factor, floor):
-            return {"pressure_Pa": float(p),
+        if ok:
+            sub.load = p
+            sub.extra["dvolume_dpressure"] = stepper.volume_compliance(sub)
+        if not ok or _leap(current, sub, factor, floor):
+            after = sub if ok else new
+            return {"pressure_Pa": float(p), "resolved": bool(ok),
                     "before": {"pressure_Pa": float(current.load), "volume_m3": float(current.volume)},
-                    "after": {"pressure_Pa": float(p), "volume_m3": float(sub.volume)}}
+                    "after": {"pressure_Pa": float(after.load), "volume_m3": float(after.volume)}}
         current = sub
     return None
 
@@ -310,7 +320,8 @@ def _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, tot
                         totals["snap_through"].append(jump)
                         new.extra["snap_through"] = True
                         warnings.warn(SnapThrough(
-                            f"snap-through between {jump['before']['pressure_Pa']:.6g} and {jump['pressure_Pa']:.6g} Pa: "
+                            f"snap-through between {jump['before']['pressure_Pa']:.6g} and {jump['pressure_Pa']:.6g} Pa"
+                            + ("" if jump["resolved"] else " (no equilibrium near the branch past it)") + ": "
                             f"the volume jumped from {jump['before']['volume_m3']:.6g} to "
                             f"{jump['after']['volume_m3']:.6g} m^3, past a pressure maximum onto another branch "
                             "(pressure control cannot follow the curve between; use control=volume)", jump), stacklevel=2)
