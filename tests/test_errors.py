@@ -116,7 +116,7 @@ def test_material_constants_only_with_their_material(tmp_path):
 
 @pytest.mark.parametrize("bad, match", [("steps=0", "steps must be >= 1"), ("steps=-3", "steps must be >= 1"),
                                         ("max_stretch=nan", "finite"), ("solver=foo", "solver must be one of"),
-                                        ("n=0", "n must be >= 1"), ("tol=-1e-8", "tol must be >= 0")])
+                                        ("n=0", "n must be >= 1"), ("tol=-1e-8", r"tol must lie in \[0, ")])
 def test_scene_values_fail_before_the_folder_exists(tmp_path, bad, match):
     with pytest.raises(ValueError, match=match):
         execute(spherical_balloon, [bad], tmp_path / "x", progress=False)
