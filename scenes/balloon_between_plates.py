@@ -77,6 +77,7 @@ from warpballoon.materials import make_material
 from warpballoon.model import Control, Model
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import PlatesProblem, sphere_pressure
+from warpballoon.papers import cite
 from warpballoon.scene import Param, check_accuracy, length, script_main
 from warpballoon.setups import sphere_model
 from warpballoon.solvers.loadstep import StepFailed, continuation
@@ -542,7 +543,7 @@ def _profile_figures(out, p, results, refs):
             ax.set_xlabel("reference polar angle α [rad]")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
-        fig.suptitle(f"Meridian profiles at plate displacement {100 * dp:.2f} cm (seed 000 Figs. 4, 5)", fontsize=10)
+        fig.suptitle(f"Meridian profiles at plate displacement {100 * dp:.2f} cm\n{cite('000', 'Figs. 4, 5')}", fontsize=10)
         fig.tight_layout()
         fig.savefig(out / f"profiles_{100 * dp:.2f}cm.png")
         plt.close(fig)

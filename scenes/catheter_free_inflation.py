@@ -20,6 +20,7 @@ from warpballoon.io import ObservablesCSV, RunRecorder
 from warpballoon.materials import Ogden
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
+from warpballoon.papers import cite
 from warpballoon.scene import Param, at_least, check_accuracy, length, positive, script_main
 from warpballoon.setups import tube_model
 from warpballoon.solvers.loadstep import continuation
@@ -116,7 +117,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     finally:
         csv_writer.close()
     plot_curves(out / "pressure_vs_strain.png", "hoop strain [%]", "pressure [kPa]", curves,
-                "PDMS catheter balloon, free inflation (seed 001 Fig. 3)")
+                f"PDMS catheter balloon, free inflation\n{cite('001', 'Fig. 3')}")
     render_surface(out / "final_shape.png", final.x, model.mesh.triangles, obs.cauchy_stresses(model, final)[:, 0],
                    "cauchy_stress_1_Pa", mirror=(True, True, False),
                    title=f"PDMS tube, wall {1e6 * h:g} µm, {final.pressure:.0f} Pa",

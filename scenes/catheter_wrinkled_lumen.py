@@ -109,6 +109,7 @@ from warpballoon.model import Model
 from warpballoon.plots import plot_curves, render_cross_sections
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.reference.hgo import URETHRA_WALLS, bilayer_tube_pressure, ring_pressure
+from warpballoon.papers import cite
 from warpballoon.scene import Param, ignored, length, script_main
 from warpballoon.sensing import StrainSensors, contact_measures, lumped_estimates, nodal_gaps
 from warpballoon.setups import tube_mesh, tube_model
@@ -696,7 +697,7 @@ def plot_dense_stress(path: Path, p: dict, rows: list[dict], direct: list[dict])
               for rs, label in ((rows, f"balloon-induced (BTh {p['thickness'] * 1e6:g} µm)"),
                                 (direct, "direct lumen pressurisation"))]
     plot_curves(path, "tip deflection / pre-stretched tip radius [-]", "dense-layer σ1 max [kPa]", curves,
-                f"Dense-layer stress, {p['wrinkles']} wrinkles, {p['tissue_set']} tissue (seed 001 Fig. 7d)")
+                f"Dense-layer stress, {p['wrinkles']} wrinkles, {p['tissue_set']} tissue\n{cite('001', 'Fig. 7d')}")
 
 
 def summarize(rows: list[dict], free_rows: list[dict]) -> dict:
@@ -722,7 +723,7 @@ def _figures(out: Path, p: dict, rows, free_rows, sections, model, lumen, maxima
     plot_curves(out / "baf_ccf.png", "inflation pressure [kPa]", "BAF, CCF [-]",
                 [{"x": pk, "y": [np.nan if r["baf"] is None else r["baf"] for r in rows], "label": "BAF " + label},
                  {"x": pk, "y": [r["ccf"] for r in rows], "label": "CCF " + label}],
-                "Balloon in a wrinkled lumen (seed 001 Fig. 5)")
+                f"Balloon in a wrinkled lumen\n{cite('001', 'Fig. 5')}")
     if free_rows:
         plot_curves(out / "free_inflation.png", "hoop stretch [-]", "pressure [kPa]",
                     [{"x": [r["hoop_stretch"] for r in free_rows], "y": [r["pressure_Pa"] / 1e3 for r in free_rows],
@@ -797,7 +798,7 @@ def sweep_report(out: Path, table: list[dict]) -> None:
             ax.set_ylabel(name)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
-        fig.suptitle(f"{wrinkles} wrinkles, aspectR {aspect * 1e3:g} mm, {tissue} tissue (seed 001 Fig. 5)")
+        fig.suptitle(f"{wrinkles} wrinkles, aspectR {aspect * 1e3:g} mm, {tissue} tissue\n{cite('001', 'Fig. 5')}")
         fig.tight_layout()
         fig.savefig(out / f"fig5_{wrinkles}wrinkles_{tissue.replace(' ', '_')}.png")
         plt.close(fig)
@@ -821,7 +822,7 @@ def sweep_report(out: Path, table: list[dict]) -> None:
         ax.set_ylabel(name)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle("Maxima of BAF and CCF against balloon thickness (seed 001 Fig. 7)")
+    fig.suptitle(f"Maxima of BAF and CCF against balloon thickness\n{cite('001', 'Fig. 7')}")
     fig.tight_layout()
     fig.savefig(out / "fig7_maxima.png")
     plt.close(fig)
@@ -879,7 +880,7 @@ def compare_tissues(out: Path, runs: list) -> None:
                     "Rigid, lumped (compliant) and continuum tissue, average parameters")
     if sets:
         plot_panels(out / "fig9_tissue_sets.png", sets, "inflation pressure [kPa]", "BAF, CCF [-]",
-                    "Sample 1 against the average tissue parameters (seed 001 Fig. 9)")
+                    f"Sample 1 against the average tissue parameters\n{cite('001', 'Fig. 9')}")
         import csv
 
         with open(out / "fig9_relative_differences.csv", "w", newline="") as fh:
