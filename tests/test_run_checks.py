@@ -117,3 +117,14 @@ def test_strain_limit_not_reached_says_so(tmp_path):
     assert "not reached up to 15000 Pa (largest " in line and "at not reached" not in line
     largest = float(line.split("(largest ")[1].split(" %")[0])
     assert 100 < largest < 140 and np.isfinite(largest)
+
+
+def test_the_readme_names_every_paper():
+    from pathlib import Path
+
+    from warpballoon.papers import PAPERS, cite
+
+    readme = Path(__file__).resolve().parents[1].joinpath("README.md").read_text()
+    for seed, title in PAPERS.items():
+        assert title.split(": ", 1)[-1].replace("Rigid-Flexible", "Rigid–Flexible") in readme, seed
+        assert cite(seed, "Fig. 1").startswith(f"seed {seed} Fig. 1 (")
