@@ -43,7 +43,10 @@ the balloon would collapse to λ = 1.22.  :func:`check` refuses such runs with t
 explanation (:func:`constant_pressure_reach`).
 
 Seed 000 Table 2 (issue 11): l is the equator displacement, l/r0 = ρ_eq/r0 − 1 (the paper's
-"10.0 cm just in contact" is 0.15 − 0.05 m).  No modelling alternative we tried reproduces
+"10.0 cm just in contact" is 0.15 − 0.05 m).  The row cannot be reached: a fixed gas volume
+(``PlatesProblem(..., gas="adiabatic", gamma=inf)``), the stiffest gas a sealed balloon can have, bounds every
+gas law at 2.020 / 2.099 / 2.273, below the paper's 2.05 / 2.18 / 2.34 at all three loads
+(tests/test_table2.py checks the bound).  No modelling alternative we tried reproduces
 the paper's theory row (2.05 / 2.18 / 2.34) within 1 %: gauge isothermal gives 2.011 /
 2.049 / 2.121, adiabatic 2.013 / 2.062 / 2.159, a fixed gas volume (the stiffest gas
 possible) 2.020 / 2.099 / 2.273, the absolute-pressure gas 2.019 / 2.092 / 2.250; other

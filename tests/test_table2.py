@@ -133,3 +133,16 @@ def test_adiabatic_needs_gamma_above_one(tmp_path):
     with pytest.raises(ValueError, match="gamma must exceed 1 for gas=adiabatic"):
         execute(plates, ["gas=adiabatic", "gamma=1.0"], tmp_path / "bad", progress=False)
     assert not (tmp_path / "bad").exists()
+
+
+def test_the_fixed_gas_volume_bounds_every_gas_law_below_the_paper_theory_row():
+    """A sealed balloon's gas can be no stiffer than a fixed volume (p V^γ = const with
+    γ → ∞): pressing then bulges the equator most.  That bound, 2.020 / 2.099 / 2.273 at
+    0.63 / 2.13 / 4.25 cm, lies below the paper's theory row 2.05 / 2.18 / 2.34 at all
+    three loads, so no gas law can reach the row; each gas law tried lies within it."""
+    bound = _l_over_r0(gas="adiabatic", gamma=np.inf)
+    assert np.allclose(bound, (2.020, 2.099, 2.273), atol=1.5e-3), bound
+    assert np.all(THEORY > bound + 0.02), THEORY - bound
+    for kw in ({}, {"gas": "adiabatic"}, {"ambient": 101325.0}, {"gas": "adiabatic", "ambient": 101325.0}):
+        l = _l_over_r0(**kw)
+        assert np.all(l <= bound + 1e-6), (kw, l - bound)

@@ -82,6 +82,7 @@ class PlatesProblem:
 
     ``ambient`` (Pa, default 0) is the absolute pressure outside: the sealed gas then obeys
     (p + ambient) V^γ = const, p the gauge pressure; 0 is the gauge-pressure gas law.
+    ``gamma=inf`` (adiabatic) is a fixed gas volume, the stiffest a sealed balloon can have.
     """
 
     def __init__(self, material, radius: float, thickness: float, stretch: float, gas: str = "isothermal",
@@ -97,6 +98,8 @@ class PlatesProblem:
         self.r, self.h, self.stretch, self.rtol = float(radius), float(thickness), float(stretch), rtol
         self.gas = gas
         self.gamma = 1.0 if gas == "isothermal" else float(gamma)
+        if not self.gamma >= 1.0:
+            raise ValueError(f"gamma must be >= 1 (inf: a fixed gas volume), got {gamma}")
         self.p_scale = self.mu0 * self.h / self.r
         self.p_s = sphere_pressure(material, radius, thickness, stretch) / self.p_scale
         self.v_s = 4.0 / 3.0 * np.pi * self.stretch ** 3  # scaled by R³
@@ -151,8 +154,10 @@ class PlatesProblem:
         if self.gas == "constant":
             gas = p / self.p_s - 1.0
         else:
-            gas = ((p + self.p_amb) * volume ** self.gamma /
-                   ((self.p_s + self.p_amb) * self.v_s ** self.gamma) - 1.0)
+            # the γ-th root of (p + p_amb) V^γ = const: as well conditioned for a stiff gas as
+            # for a soft one, and γ = inf is a fixed volume (V^γ itself overflows long before)
+            ratio = (p + self.p_amb) / (self.p_s + self.p_amb)
+            gas = (ratio ** (1.0 / self.gamma) if ratio > 0 else ratio) * volume / self.v_s - 1.0
         return np.array([free.y[2, -1] - np.pi / 2, gas])
 
     def _solution(self, alpha_c, p, free, stuck=None, n_points=181):
