@@ -17,8 +17,19 @@ COARSE = {"tissue": "continuum", "n_theta": "48", "tissue_dense_elements": "2", 
           "max_pressure": "400", "fine_step": "100", "free_inflation": "false"}
 
 
+SETS = [f"--set={k}={v}" for k, v in COARSE.items()]
+
+
 def coarse(**extra):
     return resolve(sc.PARAMETERS, {**COARSE, **{k: str(v) for k, v in extra.items()}})
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    """A folder with the sensors.csv (and summary.json) of a coarse run: synthetic data."""
+    folder = tmp_path_factory.mktemp("identify") / "data"
+    assert main(["run", "catheter_wrinkled_lumen", "--out", str(folder), "--no-progress"] + SETS) == 0
+    return folder
 
 
 def test_tissue_constants_override_the_set_with_the_loose_ratio():
@@ -85,8 +96,12 @@ def _write_sensors(path, p, pressures, strains=None, drop=None, extra=None):
     ("scan_one", "--scan"),
     ("rigid", "tissue=continuum"),
     ("max_pressure", "last pressure"),
+    ("workers", "--workers must be >= 1"),
+    ("scheduler", "no Dask scheduler answered at tcp://127.0.0.1:1 within 1 s"),
+    ("scheduler_file", "--scheduler-file"),
 ])
-def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
+def test_bad_input_is_refused_before_any_run(tmp_path, capsys, monkeypatch, case, message):
+    monkeypatch.setattr("warpballoon.sweep.CONNECT_TIMEOUT_S", 1.0)
     p = coarse()
     pressures = [0.0, 100.0, 200.0]
     sensors = tmp_path / "sensors.csv"
@@ -99,7 +114,10 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
     args += {"bounds_exclude": ["--bounds", "tissue_c=5000:9000"], "bounds_bad": ["--bounds", "tissue_c=5000"],
              "enumerate_float": ["--enumerate", "aspect=1,2"], "noise": ["--noise", "-0.01"],
              "max_pressure": ["--set", "max_pressure=15000"], "rigid": ["--set", "tissue=rigid"],
-             "scan_one": ["--scan", "tissue_c=1000:5000:3"]}.get(case, [])
+             "scan_one": ["--scan", "tissue_c=1000:5000:3"], "workers": ["--workers", "0"],
+             "scheduler": ["--enumerate", "wrinkles=10,12", "--scheduler", "tcp://127.0.0.1:1"],
+             "scheduler_file": ["--enumerate", "wrinkles=10,12", "--scheduler-file", str(tmp_path / "none.json")]
+             }.get(case, [])
     assert main(args) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
@@ -112,19 +130,18 @@ def test_noise_is_seeded_and_leaves_the_reference_row():
     assert 0.001 < np.std(one.strains[1:]) < 0.05
 
 
-def test_identify_recovers_the_dense_layer_stiffness_from_a_scene_run(tmp_path):
+def test_identify_recovers_the_dense_layer_stiffness_from_a_scene_run(tmp_path, data, capsys):
     """Synthetic sensors from the scene itself; tissue_c from half its value through the
     command line, with its files and a standard error that covers the truth."""
-    data = tmp_path / "data"
-    sets = [f"--set={k}={v}" for k, v in COARSE.items()]
-    assert main(["run", "catheter_wrinkled_lumen", "--out", str(data), "--no-progress"] + sets) == 0
     meas = read_sensors(data / "sensors.csv", *sc.sensor_columns(coarse()))
     assert meas.loaded.sum() == 4
     out = tmp_path / "fit"
     true_c = sc.URETHRA_WALLS["average"].dense.c
     assert main(["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
-                 "--set", f"tissue_c={0.5 * true_c}", "--out", str(out), "--no-progress"] + sets) == 0
+                 "--set", f"tissue_c={0.5 * true_c}", "--out", str(out), "--no-progress"] + SETS) == 0
+    assert "identified: tissue_c " in capsys.readouterr().out  # --no-progress keeps the result line
     rec = json.loads((out / "identified.json").read_text())
+    assert rec["converged"] is True
     c = rec["parameters"]["tissue_c"]
     assert abs(c["value"] / true_c - 1.0) < 1e-4
     assert rec["reference_parameters"]["tissue_c"] == true_c
@@ -134,7 +151,7 @@ def test_identify_recovers_the_dense_layer_stiffness_from_a_scene_run(tmp_path):
     assert json.loads((out / "summary.json").read_text())["status"] == "ok"
     # rerun into the same folder is refused (exit 2) unless --overwrite
     again = ["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
-             "--out", str(out), "--no-progress"] + sets
+             "--out", str(out), "--no-progress"] + SETS
     assert main(again) == 2
 
 
@@ -144,16 +161,31 @@ def test_read_sensors_rejects_a_file_without_loaded_rows(tmp_path):
         read_sensors(_write_sensors(tmp_path / "s.csv", p, [0.0]), *sc.sensor_columns(p))
 
 
-def test_enumeration_picks_the_wrinkle_count_and_the_scan_profiles_the_amplitude(tmp_path):
+def test_a_fit_cut_off_by_max_runs_says_not_converged_and_keeps_its_best_point(tmp_path, data, capsys):
+    true_c = sc.URETHRA_WALLS["average"].dense.c
+    out = tmp_path / "fit"
+    assert main(["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
+                 "--set", f"tissue_c={0.5 * true_c}", "--out", str(out), "--no-progress", "--max-runs", "2"]
+                + SETS) == 1
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("not converged: the fit stopped at --max-runs 2 (2 forward runs); the best point "
+                               "found: tissue_c ")
+    assert not any(line.startswith("identified:") for line in lines)
+    rec = json.loads((out / "identified.json").read_text())
+    assert rec["converged"] is False and rec["forward_runs"] == 2 and rec["optimizer_status"] == 0
+    assert 0.5 * true_c < rec["parameters"]["tissue_c"]["value"]  # a step was taken towards the truth
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "not_converged"
+    assert {"identified.json", "fit.png", "fitted_sensors.csv", "progress.log"} <= set(summary["run"]["files"])
+
+
+def test_enumeration_picks_the_wrinkle_count_and_the_scan_profiles_the_amplitude(tmp_path, data):
     """Synthetic sensors of 12 wrinkles: of 10 and 12 (each with tissue_c fitted) the fit
     keeps 12; a scan of aspect (tissue_c fitted at each value) starts the full fit near the
     truth, which it then recovers."""
-    data = tmp_path / "data"
-    sets = [f"--set={k}={v}" for k, v in COARSE.items()]
-    assert main(["run", "catheter_wrinkled_lumen", "--out", str(data), "--no-progress"] + sets) == 0
     base = ["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--no-progress"]
     true_c = sc.URETHRA_WALLS["average"].dense.c
-    sets_no_wrinkles = [s for s in sets if "wrinkles" not in s]
+    sets_no_wrinkles = [s for s in SETS if "wrinkles" not in s]
     assert main(base + ["--fit", "tissue_c", "--enumerate", "wrinkles=10,12", "--set", f"tissue_c={0.7 * true_c}",
                         "--out", str(tmp_path / "enum"), "--max-runs", "8"] + sets_no_wrinkles) == 0
     rec = json.loads((tmp_path / "enum" / "identified.json").read_text())
@@ -162,7 +194,7 @@ def test_enumeration_picks_the_wrinkle_count_and_the_scan_profiles_the_amplitude
     assert misfits[12] < 0.1 * misfits[10]
     assert main(base + ["--fit", "tissue_c,aspect", "--scan", "aspect=0.06e-3:0.15e-3:3", "--set",
                         f"tissue_c={0.7 * true_c}", "--set", "aspect=0.18e-3", "--out", str(tmp_path / "scan"),
-                        "--max-runs", "12"] + sets) == 0
+                        "--max-runs", "12"] + SETS) == 0
     rec = json.loads((tmp_path / "scan" / "identified.json").read_text())
     assert [row["aspect"] for row in rec["scan"]["profile"]] == pytest.approx(list(np.geomspace(0.06e-3, 0.15e-3, 3)))
     assert abs(rec["parameters"]["aspect"]["value"] / 1e-4 - 1.0) < 1e-3

@@ -158,3 +158,130 @@ def test_a_local_cluster_beside_another_one_says_nothing():
         assert not [w for w in caught if "already in use" in str(w.message)]
     finally:
         held.close()
+
+
+def _refused(capsys, args) -> str:
+    """The one line of a refusal (exit 2)."""
+    capsys.readouterr()
+    assert main(args) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+def _sweep_args(out, *extra):
+    return ["sweep", "catheter_wrinkled_lumen", "--grid", "wrinkles=8", *sum((["--set", s] for s in QUICK), []),
+            "--out", str(out), "--no-progress", *extra]
+
+
+@pytest.mark.parametrize("workers", ["0", "-1"])
+def test_a_worker_count_below_one_is_refused_before_anything_starts(tmp_path, capsys, workers):
+    """It used to start a cluster without workers and wait forever, every row pending."""
+    out = tmp_path / "sweep"
+    assert _refused(capsys, _sweep_args(out, "--workers", workers)) == \
+        f"error: --workers must be >= 1 (local worker processes), got {workers}"
+    assert not out.exists()
+
+
+def test_an_unreachable_or_unnamed_scheduler_is_refused_in_one_line(tmp_path, capsys, monkeypatch):
+    import warpballoon.sweep as sw
+
+    monkeypatch.setattr(sw, "CONNECT_TIMEOUT_S", 1.0)
+    out = tmp_path / "sweep"
+    assert _refused(capsys, _sweep_args(out, "--scheduler", "tcp://127.0.0.1:1")) == \
+        "error: no Dask scheduler answered at tcp://127.0.0.1:1 within 1 s"
+    assert "is not a Dask scheduler address" in _refused(capsys, _sweep_args(out, "--scheduler", "nowhere"))
+    assert "cannot read it" in _refused(capsys, _sweep_args(out, "--scheduler-file", str(tmp_path / "none.json")))
+    (tmp_path / "bad.json").write_text('{"id": "no address"}')
+    assert "names no scheduler address" in _refused(capsys, _sweep_args(out, "--scheduler-file",
+                                                                        str(tmp_path / "bad.json")))
+    assert "not both" in _refused(capsys, _sweep_args(out, "--scheduler", "tcp://127.0.0.1:1", "--scheduler-file",
+                                                      str(tmp_path / "bad.json")))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json"]
+
+
+def test_an_out_that_is_a_file_or_lies_under_one_is_refused(tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    assert _refused(capsys, _sweep_args(afile)) == f"error: --out {afile} is a file, not a folder"
+    assert _refused(capsys, _sweep_args(afile / "sub", "--workers", "1")) == \
+        f"error: --out {afile / 'sub'}: cannot write there (Not a directory)"
+    assert afile.read_text() == "mine" and sorted(tmp_path.iterdir()) == [afile]
+
+
+def test_an_out_holding_a_run_other_files_or_another_scenes_sweep_is_refused(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["run", "spherical_balloon", "--set", "n=2", "--set", "steps=2", "--set", "vtu=false",
+                 "--out", str(run), "--no-progress"]) == 0
+    before = sorted(run.iterdir())
+    assert "holds no warpballoon sweep" in _refused(capsys, _sweep_args(run))
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    assert "holds no warpballoon sweep" in _refused(capsys, _sweep_args(other))
+    spheres = tmp_path / "spheres"
+    assert main(["sweep", "spherical_balloon", "--grid", "steps=2", "--set", "n=2", "--set", "vtu=false",
+                 "--out", str(spheres), "--no-progress", "--workers", "1"]) == 0
+    assert _refused(capsys, _sweep_args(spheres)) == \
+        f"error: --out {spheres} holds a sweep of spherical_balloon, not catheter_wrinkled_lumen; choose another folder"
+    assert sorted(run.iterdir()) == before and sorted(p.name for p in other.iterdir()) == ["notes.txt"]
+    # a run's folder inside a sweep of ours that holds someone's files is not written over
+    (spheres / "steps=3").mkdir()
+    (spheres / "steps=3" / "notes.txt").write_text("mine")
+    table = sweep("spherical_balloon", ["steps=2,3"], spheres, ["n=2", "vtu=false"], workers=1, progress=False)
+    assert [(r["status"], bool(r.get("skipped"))) for r in table] == [("ok", True), ("failed", False)]
+    assert "not a warpballoon run" in table[1]["error"]
+    assert sorted(p.name for p in (spheres / "steps=3").iterdir()) == ["notes.txt"]
+
+
+def test_bad_grids_are_named_as_grid_and_refused_before_the_folder_exists(tmp_path):
+    out = tmp_path / "sweep"
+    for grid, sets, message in (
+            (["thickness=abc"], [], "--grid thickness=abc: expected float (m), e.g. thickness=5e-07"),
+            (["plate=1,2"], [], "--grid plate=1: unknown parameter 'plate'"),
+            (["wrinkles=8,12"], ["wrinkles=8"], "--grid wrinkles and --set wrinkles both set it"),
+            (["wrinkles=8"], ["plate=1"], "unknown parameter 'plate'")):
+        with pytest.raises(ValueError) as err:
+            sweep("catheter_wrinkled_lumen", grid, out, QUICK + sets, progress=False)
+        assert str(err.value).startswith(message), str(err.value)
+        assert not out.exists()
+
+
+def test_the_table_has_each_cases_numbers_and_the_limit_point(tmp_path):
+    """bubble_inflation keeps its results per C10 under ``cases``; spherical_balloon's pressure
+    maximum is the pair ``limit_point``."""
+    sweep("bubble_inflation", ["thickness=1.57e-3,2e-3"], tmp_path / "bubble",
+          ["n_rings=4", "steps=4", "vtu=false"], workers=1, progress=False)
+    sweep("spherical_balloon", ["c01=0.1e6,0.05e6"], tmp_path / "sphere", ["n=4", "steps=4", "vtu=false"],
+          workers=1, progress=False)
+    for name, key in (("bubble", "c10_115590.max_pressure_Pa"), ("bubble", "c10_105010.max_pressure_Pa"),
+                      ("sphere", "limit_point.1")):
+        rows = _table(tmp_path / name / "sweep.csv")
+        for r in rows:
+            summary = json.loads((tmp_path / name / r["folder"] / "summary.json").read_text())
+            expected = summary["limit_point"][1] if key == "limit_point.1" else \
+                summary["cases"][key.split(".")[0]]["max_pressure_Pa"]
+            assert float(r[key]) == pytest.approx(expected, rel=1e-12) and expected > 1000.0
+    assert float(rows[0]["limit_point.0"]) > 1.0  # the stretch at the maximum
+
+
+def test_a_run_cut_off_while_its_files_were_copied_back_is_run_again(tmp_path):
+    out = tmp_path / "spheres"
+    sweep("spherical_balloon", ["steps=2"], out, ["n=2", "vtu=false"], workers=1, progress=False)
+    folder = out / "steps=2"
+    summary = json.loads((folder / "summary.json").read_text())
+    (folder / "summary.json").write_text(json.dumps({**summary, "status": "copying"}))
+    (folder / "observables.csv").unlink()
+    table = sweep("spherical_balloon", ["steps=2"], out, ["n=2", "vtu=false"], workers=1, progress=False)
+    assert table[0]["status"] == "ok" and not table[0].get("skipped")
+    assert json.loads((folder / "summary.json").read_text())["status"] == "ok"
+    assert len(_table(folder / "observables.csv")) == 3
+
+
+def test_files_sent_back_from_outside_the_runs_folder_are_refused(tmp_path):
+    from warpballoon.sweep import write_run
+
+    summary = {"format": "warpballoon-run/1", "status": "ok", "run": {"preexisting": [], "files": ["summary.json"]}}
+    with pytest.raises(ValueError, match="outside its run's folder"):
+        write_run(tmp_path / "run", {"summary.json": json.dumps(summary).encode(), "../evil": b"x"})
+    assert sorted(tmp_path.iterdir()) == []

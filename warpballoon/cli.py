@@ -6,6 +6,7 @@ import argparse
 import importlib
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -25,19 +26,36 @@ def load_scene(name: str):
 
 
 _MATERIAL = [Param("material", "neo_hookean", "-", "neo_hookean, mooney_rivlin or ogden"),
-             Param("c10", 115590.0, "Pa", "C10"), Param("c01", 0.0, "Pa", "C01"),
-             Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r"),
-             Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r")]
-REFERENCES = {
-    "sphere": _MATERIAL + [Param("radius", 0.05, "m", "R"), Param("thickness", 3e-4, "m", "H"),
-                           Param("max_stretch", 3.0, "-", "largest λ"), Param("points", 200, "-", "rows")],
-    "cylinder": _MATERIAL + [Param("radius", 1.01e-3, "m", "R"), Param("thickness", 0.5e-6, "m", "H"),
-                             Param("axial_stretch", 1.0, "-", "λz"), Param("max_stretch", 2.4, "-", "largest λθ"),
-                             Param("points", 200, "-", "rows")],
-    "clamped_disk": _MATERIAL + [Param("radius", 0.075, "m", "a"), Param("thickness", 1.57e-3, "m", "H"),
-                                 Param("max_pole_stretch", 3.5, "-", "largest pole stretch"),
-                                 Param("points", 40, "-", "rows")],
+             Param("c10", 115590.0, "Pa", "C10 (neo_hookean, mooney_rivlin)"),
+             Param("c01", 0.0, "Pa", "C01 (mooney_rivlin)"),
+             Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r (ogden)"),
+             Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r (ogden)")]
+REFERENCE_DESCRIPTIONS = {
+    "sphere": "closed-form p(λ) of a spherical membrane (stretch, pressure_Pa, volume_m3)",
+    "cylinder": "closed-form p(λθ) of a cylindrical membrane at a fixed axial stretch (hoop_stretch, pressure_Pa)",
+    "clamped_disk": "inflation of a clamped disk by the axisymmetric membrane ODEs (pole_stretch, pressure_Pa, "
+                    "pole_height_m, volume_m3)",
 }
+_ROWS = Param("points", 200, "-", "number of rows, evenly spaced in the stretch")
+REFERENCES = {
+    "sphere": _MATERIAL + [Param("radius", 0.05, "m", "reference radius R"),
+                           Param("thickness", 3e-4, "m", "wall thickness H"),
+                           Param("max_stretch", 3.0, "-", "largest stretch λ (the last row)"), _ROWS],
+    "cylinder": _MATERIAL + [Param("radius", 1.01e-3, "m", "reference radius R"),
+                             Param("thickness", 0.5e-6, "m", "wall thickness H"),
+                             Param("axial_stretch", 1.0, "-", "axial stretch λz, held"),
+                             Param("max_stretch", 2.4, "-", "largest hoop stretch λθ (the last row)"), _ROWS],
+    "clamped_disk": _MATERIAL + [Param("radius", 0.075, "m", "disk radius a (the clamped rim)"),
+                                 Param("thickness", 1.57e-3, "m", "sheet thickness H"),
+                                 Param("max_pole_stretch", 3.5, "-", "largest pole stretch (the last row)"),
+                                 Param("points", 40, "-", "number of rows, evenly spaced in the pole stretch")],
+}
+
+
+def describe_references() -> str:
+    """Each reference case with its keys, defaults and units, as ``warpballoon list`` shows a scene."""
+    return "\n\n".join(describe(SimpleNamespace(NAME=case, DESCRIPTION=REFERENCE_DESCRIPTIONS[case], PARAMETERS=params))
+                       for case, params in REFERENCES.items())
 
 
 def check_reference(case: str, p: dict) -> None:
@@ -74,6 +92,13 @@ def reference_table(case: str, sets) -> dict:
             "pole_height_m": [s.pole_height for s in sols], "volume_m3": [s.volume for s in sols]}
 
 
+def add_cluster_arguments(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="address of an existing Dask scheduler (e.g. tcp://10.0.0.5:8786) instead of local workers")
+    ap.add_argument("--scheduler-file", default=None, metavar="FILE",
+                    help="the scheduler file of an existing Dask cluster (dask scheduler --scheduler-file FILE)")
+
+
 def main(argv=None) -> int:
     from . import scenes
 
@@ -98,7 +123,7 @@ def main(argv=None) -> int:
     w.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="fixed for every run")
     w.add_argument("--out", required=True)
     w.add_argument("--workers", type=int, default=2, help="local single-threaded worker processes")
-    w.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    add_cluster_arguments(w)
     w.add_argument("--no-progress", action="store_true")
     w.add_argument("-v", "--verbose", **quiet)
     i = sub.add_parser("identify", help="fit scene parameters to measured sensor readings",
@@ -123,16 +148,20 @@ def main(argv=None) -> int:
                         "studies)")
     i.add_argument("--seed", type=int, default=0, help="seed of --noise")
     i.add_argument("--max-runs", type=int, default=40, help="most forward runs of one fit")
-    i.add_argument("--workers", type=int, default=2, help="local single-threaded worker processes (--enumerate)")
-    i.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (--enumerate)")
+    i.add_argument("--workers", type=int, default=2,
+                   help="local single-threaded worker processes (--enumerate, --scan)")
+    add_cluster_arguments(i)
     i.add_argument("--out", required=True)
     i.add_argument("--overwrite", action="store_true", help="replace an earlier run in --out")
     i.add_argument("--no-progress", action="store_true")
     i.add_argument("-v", "--verbose", **quiet)
-    f = sub.add_parser("reference", help="write a reference curve as CSV")
+    f = sub.add_parser("reference", help="write a reference curve as CSV",
+                       description="Write a reference curve as CSV.",
+                       epilog=f"cases, their keys, defaults and units:\n\n{describe_references()}\n\n{EXIT_CODES}",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     f.add_argument("case", help=", ".join(REFERENCES))
     f.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a parameter (repeatable); `warpballoon list` names the keys")
+                   help="override a parameter (repeatable); the keys are listed below and by `warpballoon list`")
     f.add_argument("--out", required=True, metavar="FILE.csv")
     f.add_argument("-v", "--verbose", **quiet)
     a = ap.parse_args(argv)
@@ -141,7 +170,7 @@ def main(argv=None) -> int:
         if a.command == "list":
             for name in scenes.SCENES:
                 print(describe(load_scene(name)) + "\n")
-            print("references: " + ", ".join(REFERENCES) + " (warpballoon reference CASE --set ... --out FILE.csv)")
+            print("references (warpballoon reference CASE --set ... --out FILE.csv):\n\n" + describe_references())
             return 0
         if a.command == "run":
             scene = load_scene(a.scene)
@@ -156,8 +185,11 @@ def main(argv=None) -> int:
         out = Path(a.out)
         if out.is_dir():
             raise BadInput(f"--out {out} is a folder; give a file name such as {out / (a.case + '.csv')}")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        write_table(out, table)
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            write_table(out, table)
+        except OSError as exc:
+            raise BadInput(f"--out {out}: cannot write it ({exc.strerror or exc})") from None
         print(f"reference {a.case} written to {a.out}")
         return 0
     except ValueError as exc:
@@ -172,11 +204,12 @@ def _identify(a) -> int:
     from .identify import identify
 
     _scene.quiet_start(a.verbose)
-    if a.max_runs < 2 or a.workers < 1 or a.seed < 0:
-        raise BadInput("--max-runs must be >= 2, --workers >= 1 and --seed >= 0")
+    if a.max_runs < 2 or a.seed < 0:
+        raise BadInput("--max-runs must be >= 2 and --seed >= 0")
     try:
         record = identify(load_scene(a.scene), a.sensors, a.fit, a.set, a.out, a.bounds, a.enumerate, a.noise,
-                          a.seed, a.workers, a.scheduler, a.overwrite, not a.no_progress, a.max_runs, a.scan)
+                          a.seed, a.workers, a.scheduler, a.overwrite, not a.no_progress, a.max_runs, a.scan,
+                          a.scheduler_file)
     except BadInput:
         raise
     except Exception as exc:  # the run started: its folder says what happened
@@ -184,14 +217,15 @@ def _identify(a) -> int:
               file=sys.stderr)
         return 1
     print(f"identified.json, fit.png and fitted_sensors.csv written to {a.out}")
-    return 0 if record else 1
+    return 0 if record["converged"] else 1
 
 
 def _sweep(a) -> int:
     from .sweep import sweep
 
     try:
-        rows = sweep(a.scene, a.grid, a.out, a.set, a.workers, a.scheduler, not a.no_progress)
+        rows = sweep(a.scene, a.grid, a.out, a.set, a.workers, a.scheduler, not a.no_progress,
+                     scheduler_file=a.scheduler_file)
     except KeyboardInterrupt:
         print(f"interrupted: finished runs are kept in {a.out}; run the same command again to resume",
               file=sys.stderr)

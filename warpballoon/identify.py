@@ -24,6 +24,7 @@ others are fitted with it held (on Dask), and the full fit starts from the best.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import time
@@ -249,28 +250,22 @@ def _fmt(values: dict) -> str:
 
 
 def _candidate(scene_name: str, p: dict, meas: Measurement, names: list[str], start: dict, bounds: dict,
-               max_nfev: int = 40, log_path: str | None = None) -> dict:
-    """One candidate's fit, on a Dask worker, its progress lines in ``log_path``; a
-    candidate whose fit fails is returned as {"error": ...}."""
+               max_nfev: int = 40) -> dict:
+    """One candidate's fit, on a Dask worker: its result (a candidate whose fit fails as
+    {"error": ...}) with its progress lines under ``log``, for the client to write (the
+    worker's disk need not be the client's)."""
     from .cli import load_scene
     from .scene import quiet_start
 
     quiet_start(False)
     scene = load_scene(scene_name)
-    log = open(log_path, "w") if log_path else None
-
-    def say(line):
-        log.write(line + "\n")
-        log.flush()
-
+    lines = []
     try:
-        return fit(_simulator(scene, p, meas, names), meas, names, start, bounds, progress=say if log else None,
-                   max_nfev=max_nfev)
+        result = fit(_simulator(scene, p, meas, names), meas, names, start, bounds, progress=lines.append,
+                     max_nfev=max_nfev)
     except (RuntimeError, ValueError) as exc:
-        return {"error": f"{type(exc).__name__}: {exc}"}
-    finally:
-        if log:
-            log.close()
+        result = {"error": f"{type(exc).__name__}: {exc}"}
+    return {**result, "log": "".join(line + "\n" for line in lines)}
 
 
 def parse_scan(spec: str | None, names: list[str], bounds: dict) -> tuple[str, list[float]] | None:
@@ -325,16 +320,19 @@ def parse_enumerate(spec: str | None, scene, sets: list[str]) -> tuple[str, list
 def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: list[str] | None = None,
              enumerate_spec: str | None = None, noise: float = 0.0, seed: int = 0, workers: int = 2,
              scheduler: str | None = None, overwrite: bool = False, progress: bool = True,
-             max_nfev: int = 40, scan_spec: str | None = None) -> dict:
+             max_nfev: int = 40, scan_spec: str | None = None, scheduler_file=None) -> dict:
     """``warpballoon identify``: check everything, then fit (see the module notes) and write
     ``out/identified.json``, ``out/fit.png``, ``out/fitted_sensors.csv``, ``out/progress.log``
     and the scene's lumped estimates of the same data.  The scene's ``max_pressure`` is the
     last pressure of the sensors file (the contact penalty is set by it).  Raises BadInput
-    before any run for bad input."""
+    before any run for bad input.  A fit cut off by ``max_nfev`` forward runs still writes
+    its best point, with ``converged`` false and the status ``not_converged``."""
     from .io import list_files, versions, write_json, write_table
     from .scene import SUMMARY_FORMAT, check_parameters, open_folder, resolve, run_record
+    from .sweep import cluster_address, dask_client
 
     names = parse_fit(fit_text, scene)
+    address = cluster_address(workers, scheduler, scheduler_file)
     disc = parse_enumerate(enumerate_spec, scene, sets)
     if not (math.isfinite(noise) and noise >= 0):
         raise BadInput(f"--noise must be a strain >= 0, got {noise}")
@@ -368,111 +366,123 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
     if noise > 0:
         meas = add_noise(meas, noise, seed)
     out = Path(out)
-    kept = open_folder(out, overwrite)
-    summary = {"format": SUMMARY_FORMAT, "scene": scene.NAME, "command": "identify", "parameters": p,
-               "sensors": str(sensors), "fit": names, "noise_added": noise, "seed": seed, "versions": versions(),
-               "status": "running", "run": run_record(kept)}
-    write_json(out / "summary.json", summary)
-    log = open(out / "progress.log", "w")
+    with contextlib.ExitStack() as stack:
+        # connected before the folder is touched: an unreachable scheduler leaves nothing behind
+        client = stack.enter_context(dask_client(workers, address)) if scan or disc else None
+        kept = open_folder(out, overwrite)
+        summary = {"format": SUMMARY_FORMAT, "scene": scene.NAME, "command": "identify", "parameters": p,
+                   "sensors": str(sensors), "fit": names, "noise_added": noise, "seed": seed, "versions": versions(),
+                   "status": "running", "run": run_record(kept)}
+        try:
+            write_json(out / "summary.json", summary)
+            log = open(out / "progress.log", "w")
+        except OSError as exc:
+            raise BadInput(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
 
-    def say(line: str) -> None:
-        log.write(line + "\n")
-        log.flush()
-        if progress:
-            print(line, flush=True)
+        def say(line: str, always: bool = False) -> None:
+            log.write(line + "\n")
+            log.flush()
+            if progress or always:
+                print(line, flush=True)
 
-    t0 = time.perf_counter()
-    try:
-        profile = None
-        if scan:
-            start, profile = _scan(scene, p, scan, meas, names, start, bnds, workers, scheduler, say, max_nfev,
-                                   out / "scan")
-        if disc is None:
-            result = fit(_simulator(scene, p, meas, names), meas, names, start, bnds, progress=say, max_nfev=max_nfev)
-            table = None
-        else:
-            result, table = _enumerate(scene, checked, disc, meas, names, start, bnds, workers, scheduler, say,
-                                       max_nfev, out / "candidates")
-        record = {k: v for k, v in result.items() if k != "fitted_strains"}
-        record.update(scene=scene.NAME, sensors=str(sensors), noise_added=noise, seed=seed,
-                      total_wall_time_s=time.perf_counter() - t0)
-        total = record["forward_runs"]
-        if profile is not None:
-            record["scan"] = {"parameter": scan[0], "profile": profile}
-            total += sum(row["forward_runs"] or 0 for row in profile)
-        if table is not None:
-            record["enumerated"] = {"parameter": disc[0], "candidates": table,
-                                    "chosen": result["chosen"]}
-            total = sum(row["forward_runs"] or 0 for row in table)
-        record["total_forward_runs"] = total
-        reference = _reference_parameters(Path(sensors), names + ([disc[0]] if disc else []), scene)
-        if reference:
-            record["reference_parameters"] = reference
-        lumped = getattr(scene, "lumped_identification", None)
-        if lumped is not None:
-            # at the identified parameters: the balloon's radius follows the lumen, which they set
-            fitted = {n: v["value"] for n, v in record["parameters"].items()}
-            record["lumped_estimates"] = lumped({**p, **fitted, **({disc[0]: result["chosen"]} if disc else {})},
-                                                meas, Path(sensors), out, record)
-        write_json(out / "identified.json", record)
-        write_table(out / "fitted_sensors.csv", {"pressure_Pa": meas.pressures,
-                                                 **{c: result["fitted_strains"][:, k]
-                                                    for k, c in enumerate(meas.strain_columns)}})
-        plot_fit(out / "fit.png", meas, result["fitted_strains"], record)
-        say(f"identified: {_fmt({n: record['parameters'][n]['value'] for n in names})} "
-            f"(rms misfit {record['rms_misfit']:.3e}, {record['total_forward_runs']} forward runs in all, "
-            f"{record['total_wall_time_s']:.0f} s)")
-        summary["status"] = "ok"
-        return record
-    except BaseException as exc:
-        summary["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
-        if isinstance(exc, Exception):
-            summary["error"] = f"{type(exc).__name__}: {exc}"
-        raise
-    finally:
-        log.close()
-        summary["wall_time_s"] = time.perf_counter() - t0
-        summary["run"]["files"] = sorted(set(list_files(out)) - set(kept) | {"summary.json"})
-        write_json(out / "summary.json", summary)
+        t0 = time.perf_counter()
+        try:
+            profile = None
+            if scan:
+                start, profile = _scan(scene, p, scan, meas, names, start, bnds, client, say, max_nfev, out / "scan")
+                stack.close()  # the full fit runs here, the workers' part is done
+            if disc is None:
+                result = fit(_simulator(scene, p, meas, names), meas, names, start, bnds, progress=say,
+                             max_nfev=max_nfev)
+                table = None
+            else:
+                result, table = _enumerate(scene, checked, disc, meas, names, start, bnds, client, say, max_nfev,
+                                           out / "candidates")
+            record = {k: v for k, v in result.items() if k != "fitted_strains"}
+            # least_squares' status 0: stopped by max_nfev, not by a tolerance
+            record.update(converged=result["optimizer_status"] > 0, scene=scene.NAME, sensors=str(sensors),
+                          noise_added=noise, seed=seed, total_wall_time_s=time.perf_counter() - t0)
+            total = record["forward_runs"]
+            if profile is not None:
+                record["scan"] = {"parameter": scan[0], "profile": profile}
+                total += sum(row["forward_runs"] or 0 for row in profile)
+            if table is not None:
+                record["enumerated"] = {"parameter": disc[0], "candidates": table,
+                                        "chosen": result["chosen"]}
+                total = sum(row["forward_runs"] or 0 for row in table)
+            record["total_forward_runs"] = total
+            reference = _reference_parameters(Path(sensors), names + ([disc[0]] if disc else []), scene)
+            if reference:
+                record["reference_parameters"] = reference
+            lumped = getattr(scene, "lumped_identification", None)
+            if lumped is not None:
+                # at the identified parameters: the balloon's radius follows the lumen, which they set
+                fitted = {n: v["value"] for n, v in record["parameters"].items()}
+                record["lumped_estimates"] = lumped({**p, **fitted, **({disc[0]: result["chosen"]} if disc else {})},
+                                                    meas, Path(sensors), out, record)
+            write_json(out / "identified.json", record)
+            write_table(out / "fitted_sensors.csv", {"pressure_Pa": meas.pressures,
+                                                     **{c: result["fitted_strains"][:, k]
+                                                        for k, c in enumerate(meas.strain_columns)}})
+            plot_fit(out / "fit.png", meas, result["fitted_strains"], record)
+            found = (f"{_fmt({n: record['parameters'][n]['value'] for n in names})} (rms misfit "
+                     f"{record['rms_misfit']:.3e}, {record['total_forward_runs']} forward runs in all, "
+                     f"{record['total_wall_time_s']:.0f} s)")
+            if record["converged"]:
+                say(f"identified: {found}", always=True)
+            else:
+                say(f"not converged: the fit stopped at --max-runs {max_nfev} ({record['forward_runs']} forward runs); "
+                    f"the best point found: {found}", always=True)
+            summary["status"] = "ok" if record["converged"] else "not_converged"
+            return record
+        except BaseException as exc:
+            summary["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+            if isinstance(exc, Exception):
+                summary["error"] = f"{type(exc).__name__}: {exc}"
+            raise
+        finally:
+            log.close()
+            summary["wall_time_s"] = time.perf_counter() - t0
+            summary["run"]["files"] = sorted(set(list_files(out)) - set(kept) | {"summary.json"})
+            write_json(out / "summary.json", summary)
 
 
-def _fit_all(scene, jobs: dict, meas, workers, scheduler, say, max_nfev: int = 40, logs: Path | None = None) -> dict:
+def _fit_all(scene, jobs: dict, meas, client, say, max_nfev: int = 40, logs: Path | None = None) -> dict:
     """Fit every job {label: (parameters, names, start, bounds)} on Dask, each with its
     progress in ``logs/<label>.log``; {label: result or None}."""
     from dask.distributed import as_completed
 
-    from .sweep import dask_client
-
     results = {}
     if logs is not None:
         logs.mkdir(exist_ok=True)
-    with dask_client(workers, scheduler) as client:
-        futures = {client.submit(_candidate, scene.NAME, q, meas, nm, st, bd, max_nfev,
-                                 None if logs is None else str(logs / (label.replace(" = ", "_") + ".log")),
-                                 pure=False): label
-                   for label, (q, nm, st, bd) in jobs.items()}
-        for fut in as_completed(futures):
-            label = futures[fut]
-            try:
-                r = fut.result()
-            except Exception as exc:  # a worker that died: that candidate is out of the running
-                r = {"error": f"{type(exc).__name__}: {exc}"}
-            if "error" in r:
-                say(f"  {label}: failed ({r['error']})")
-                results[label] = None
-            else:
-                results[label] = r
-                say(f"  {label}: rms misfit {r['rms_misfit']:.4e}, "
-                    f"{_fmt({n: v['value'] for n, v in r['parameters'].items()})}")
+    futures = {client.submit(_candidate, scene.NAME, q, meas, nm, st, bd, max_nfev, pure=False): label
+               for label, (q, nm, st, bd) in jobs.items()}
+    for fut in as_completed(futures):
+        label = futures[fut]
+        try:
+            r = fut.result()
+        except Exception as exc:  # a worker that died: that candidate is out of the running
+            r = {"error": f"{type(exc).__name__}: {exc}"}
+        log = r.pop("log", None)
+        if logs is not None and log is not None:
+            (logs / (label.replace(" = ", "_") + ".log")).write_text(log)
+        if "error" in r:
+            say(f"  {label}: failed ({r['error']})")
+            results[label] = None
+        else:
+            results[label] = r
+            say(f"  {label}: rms misfit {r['rms_misfit']:.4e}, "
+                f"{_fmt({n: v['value'] for n, v in r['parameters'].items()})}")
     return results
 
 
-def _enumerate(scene, checked, disc, meas, names, start, bounds, workers, scheduler, say, max_nfev, logs):
+def _enumerate(scene, checked, disc, meas, names, start, bounds, client, say, max_nfev, logs):
     """Fit every candidate of the discrete parameter; the one with the smallest misfit wins."""
     name, cands = disc
-    say(f"fitting {len(cands)} candidates of {name} ({', '.join(map(str, cands))}) on {workers} workers")
+    say(f"fitting {len(cands)} candidates of {name} ({', '.join(map(str, cands))}) on "
+        f"{len(client.nthreads())} workers")
     res = _fit_all(scene, {f"{name} = {v}": (q, names, start, bounds) for v, q in zip(cands, checked)}, meas,
-                   workers, scheduler, say, max_nfev, logs)
+                   client, say, max_nfev, logs)
     results = {v: res[f"{name} = {v}"] for v in cands}
     ok = {v: r for v, r in results.items() if r is not None}
     if not ok:
@@ -485,7 +495,7 @@ def _enumerate(scene, checked, disc, meas, names, start, bounds, workers, schedu
     return {**ok[best], "chosen": best}, table
 
 
-def _scan(scene, p, scan, meas, names, start, bounds, workers, scheduler, say, max_nfev, logs):
+def _scan(scene, p, scan, meas, names, start, bounds, client, say, max_nfev, logs):
     """The profile over the scanned parameter: the others fitted with it held at each value
     (at most 10 forward runs each); returns the start of the full fit and the profile."""
     name, values = scan
@@ -493,7 +503,7 @@ def _scan(scene, p, scan, meas, names, start, bounds, workers, scheduler, say, m
     say(f"scanning {name} over {', '.join(f'{v:.4g}' for v in values)} (fitting {', '.join(rest)} at each)")
     jobs = {f"{name} = {v:.6g}": ({**p, name: v}, rest, {n: start[n] for n in rest}, {n: bounds[n] for n in rest})
             for v in values}
-    res = _fit_all(scene, jobs, meas, workers, scheduler, say, min(max_nfev, 10), logs)
+    res = _fit_all(scene, jobs, meas, client, say, min(max_nfev, 10), logs)
     found = [res[label] for label in jobs]
     profile = [{name: v, "rms_misfit": None if r is None else r["rms_misfit"],
                 "forward_runs": None if r is None else r["forward_runs"],

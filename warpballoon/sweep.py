@@ -1,15 +1,18 @@
 """Parameter sweeps of a scene on Dask distributed: ``warpballoon sweep SCENE --grid k=v1,v2 ...``.
 
 Each run of the grid's product writes its own folder ``DIR/<key=value,...>/`` (the scene's
-usual outputs and ``summary.json``).  The sweep keeps one table, ``DIR/sweep.csv``
-(parameters, the run's scalar results, status, error), rewritten after every run that
-finishes, so an interrupted sweep loses nothing that finished.  Running the same sweep
-again skips every run whose ``summary.json`` says ``ok`` for identical parameters.  A
-run that raises, or whose worker dies, is retried once, then recorded as failed with
-its error; the other runs go on.
+usual outputs and ``summary.json``).  A run is made in a temporary folder on its worker,
+whose disk need not be the client's (a SLURM or Kubernetes cluster), and every file it
+wrote comes back in the task's result; the client writes them into ``DIR/<run>``.  The
+sweep keeps one table, ``DIR/sweep.csv`` (parameters, the run's scalar results, status,
+error), rewritten after every run that finishes, so an interrupted sweep loses nothing
+that finished.  Running the same sweep again skips every run whose ``summary.json`` says
+``ok`` for identical parameters.  A run that raises, or whose worker dies, is retried
+once, then recorded as failed with its error; the other runs go on.
 
 Workers: a local cluster of ``workers`` single-threaded worker processes (default 2: Warp
-runs each CPU kernel on one thread), or an existing cluster at ``scheduler``.
+runs each CPU kernel on one thread), or an existing cluster at ``scheduler`` (an address)
+or ``scheduler_file`` (the JSON file ``dask scheduler --scheduler-file`` writes).
 """
 
 from __future__ import annotations
@@ -27,7 +30,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from .io import jsonable, write_json
+from .io import jsonable, list_files, write_json
+from .scene import BadInput
 
 
 def parse_grid(specs: list[str]) -> dict[str, list[str]]:
@@ -87,67 +91,211 @@ def dask_setup(worker) -> None:
         pass
 
 
-def run_point(scene_name: str, sets: list[str], folder: str) -> dict:
-    """One run, on a worker: the scene's summary, or ``{"rejected": message}`` for a
-    ValueError (deterministic: not worth a retry); anything else raises."""
+def read_files(folder: Path) -> dict[str, bytes]:
+    """{relative path: bytes} of every regular file under ``folder`` (none if it does not exist)."""
+    if not folder.is_dir():
+        return {}
+    return {rel: (folder / rel).read_bytes() for rel in list_files(folder)
+            if (folder / rel).is_file() and not (folder / rel).is_symlink()}
+
+
+def run_point(scene_name: str, sets: list[str]) -> dict:
+    """One run, on a worker, in a temporary folder of the worker's own: {"status": "ok",
+    "failed" or "rejected", "error": ..., "files": {path: bytes}}, every file the run wrote
+    (its summary.json among them) for the client to write.  A ValueError is "rejected"
+    (deterministic: not worth a retry)."""
+    import tempfile
+
     from .cli import load_scene
     from .scene import execute
 
-    try:
-        # the sweep has decided this run is to be done (again): replace what a failed or
-        # interrupted earlier attempt left in its folder
-        return execute(load_scene(scene_name), sets, Path(folder), progress=False, overwrite=True)
-    except ValueError as exc:
-        return {"rejected": f"ValueError: {exc}"}
+    with tempfile.TemporaryDirectory(prefix="warpballoon-run-") as tmp:
+        folder = Path(tmp) / "run"
+        try:
+            execute(load_scene(scene_name), sets, folder, progress=False)
+            status, error = "ok", ""
+        except ValueError as exc:
+            status, error = "rejected", f"ValueError: {exc}"
+        except Exception as exc:  # its summary.json says why; the client decides on a retry
+            status, error = "failed", f"{type(exc).__name__}: {exc}"
+        return {"status": status, "error": error, "files": read_files(folder)}
+
+
+def write_run(folder: Path, files: dict[str, bytes]) -> None:
+    """Write the files a worker sent back (a run's, with its summary.json) into ``folder``,
+    replacing an earlier attempt's run there.  summary.json goes first with status
+    ``copying`` (a sweep cut off while copying leaves a run that the next one replaces, not
+    a folder of unknown files), last with the run's own."""
+    from .scene import prepare_folder
+
+    for rel in files:
+        if Path(rel).is_absolute() or ".." in Path(rel).parts:
+            raise BadInput(f"a worker sent back the file {rel!r}, which is outside its run's folder")
+    summary = json.loads(files["summary.json"])
+    summary["run"]["preexisting"] = prepare_folder(folder, overwrite=True)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_json(folder / "summary.json", {**summary, "status": "copying"})
+    for rel, data in files.items():
+        if rel != "summary.json":
+            (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+            (folder / rel).write_bytes(data)
+    write_json(folder / "summary.json", summary)
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and (not isinstance(v, float) or math.isfinite(v))
 
 
 def _scalars(summary: dict) -> dict:
-    return {k: v for k, v in summary.items()
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and (not isinstance(v, float) or math.isfinite(v))}
+    """The run's numbers for the table: those at the top of its summary, lists of numbers
+    (spherical_balloon's limit_point: stretch, pressure) as ``key.0, key.1, ...``, and those
+    of each case under ``cases`` (bubble_inflation's, one per C10) as ``<case>.<key>``."""
+    flat = {}
+
+    def add(prefix: str, items, nested: bool) -> None:
+        for key, v in items:
+            if _number(v):
+                flat[prefix + key] = v
+            elif isinstance(v, list) and v and all(_number(x) for x in v):
+                flat.update((f"{prefix}{key}.{i}", x) for i, x in enumerate(v))
+            elif nested and isinstance(v, dict):
+                add(f"{prefix}{key}.", v.items(), True)
+
+    add("", ((k, v) for k, v in summary.items() if k != "cases"), False)
+    cases = summary.get("cases")
+    if isinstance(cases, dict):
+        add("", cases.items(), True)
+    return flat
 
 
-def sweep(scene_name: str, grid_specs: list[str], out, sets: list[str] | None = None, workers: int = 2,
-          scheduler: str | None = None, progress: bool = True, retries: int = 1) -> list[dict]:
-    """Run the product of the grids; returns the rows of ``sweep.csv``."""
-    from .cli import load_scene
+def cluster_address(workers: int, scheduler: str | None = None, scheduler_file=None) -> str | None:
+    """The scheduler to use, or None for a local cluster of ``workers`` processes.  Refuses
+    (BadInput) a worker count below 1 (the sweep would wait forever), a scheduler given
+    twice, and a scheduler file without an address (Dask would wait for one forever)."""
+    if scheduler is not None and scheduler_file is not None:
+        raise BadInput("give --scheduler or --scheduler-file, not both")
+    if scheduler_file is not None:
+        try:
+            address = json.loads(Path(scheduler_file).read_text())["address"]
+        except OSError as exc:
+            raise BadInput(f"--scheduler-file {scheduler_file}: cannot read it ({exc.strerror or exc})") from None
+        except (ValueError, KeyError, TypeError):
+            address = None
+        if not isinstance(address, str):
+            raise BadInput(f"--scheduler-file {scheduler_file} names no scheduler address: expected the JSON file "
+                           f"that `dask scheduler --scheduler-file` writes")
+        return address
+    if scheduler is None and workers < 1:
+        raise BadInput(f"--workers must be >= 1 (local worker processes), got {workers}")
+    return scheduler
+
+
+def check_sweep_folder(out: Path, scene_name: str) -> None:
+    """A sweep's folder is new, empty, or an earlier sweep of the same scene (to resume)."""
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"--out {out} is a file, not a folder")
+    if not out.exists() or not any(out.iterdir()):
+        return
+    try:
+        earlier = json.loads((out / "sweep.json").read_text())
+    except (OSError, ValueError):
+        earlier = None
+    if not (isinstance(earlier, dict) and "scene" in earlier and isinstance(earlier.get("grid"), dict)):
+        raise BadInput(f"--out {out} is not empty and holds no warpballoon sweep (no sweep.json); choose a new or "
+                       f"empty folder, or an earlier sweep's folder to resume it")
+    if earlier["scene"] != scene_name:
+        raise BadInput(f"--out {out} holds a sweep of {earlier['scene']}, not {scene_name}; choose another folder")
+
+
+def _canonical_grid(scene, grid: dict[str, list[str]], base: list[str]) -> dict[str, dict[str, str]]:
+    """{key: {value as given: canonical spelling}}; a bad key or value is refused naming
+    --grid, and so is a key that --set fixes too (one of the two would be ignored)."""
+    from .scene import resolve
+
+    fixed = {s.partition("=")[0].strip() for s in base}
+    for key in grid:
+        if key in fixed:
+            raise BadInput(f"--grid {key} and --set {key} both set it: leave out the --set")
+    spelled = {}
+    for key, values in grid.items():
+        for text in values:
+            try:
+                value = resolve(scene.PARAMETERS, [f"{key}={text}"])[key]
+            except BadInput as exc:
+                reason = str(exc).removeprefix(f"--set {key}={text}: ")
+                raise BadInput(f"--grid {key}={text}: {reason}") from None
+            spelled.setdefault(key, {})[text] = canonical(value)
+    return spelled
+
+
+def _runnable(folder: Path) -> str | None:
+    """Why a run cannot be written into ``folder``, or None (new, empty, or a run of ours)."""
+    from .scene import read_summary
+
+    if not folder.exists() or (folder.is_dir() and (read_summary(folder) is not None or not any(folder.iterdir()))):
+        return None
+    return f"{folder} is a file or holds files that are not a warpballoon run: move them away to run it"
+
+
+def _plan(scene, grid: dict, base: list[str], out: Path) -> tuple[dict, list]:
+    """Every point checked: {folder name: row} (rows of runs refused or already complete
+    are final) and the runs to do, [(folder name, sets)]."""
     from .scene import check_parameters, resolve
 
-    scene = load_scene(scene_name)
-    grid = parse_grid(grid_specs)
-    points = expand(grid)
-    base = list(sets or [])
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    spelled = _canonical_grid(scene, grid, base)
+    resolve(scene.PARAMETERS, base)  # a bad --set fails here, before any run
     rows, pending = {}, []
-    for point in points:
-        typed = resolve(scene.PARAMETERS, [f"{k}={v}" for k, v in point.items()])  # bad keys fail here
-        point = {k: canonical(typed[k]) for k in point}
+    for raw in expand(grid):
+        point = {k: spelled[k][v] for k, v in raw.items()}
         point_sets = base + [f"{k}={v}" for k, v in point.items()]
-        params = resolve(scene.PARAMETERS, point_sets)  # bad keys or values fail before any run
         name = run_name(point)
         if name in rows:
             if {k: rows[name][k] for k in point} != point:
-                raise ValueError(f"grid values {point} and {({k: rows[name][k] for k in point})} give the "
-                                 f"same folder name {name!r}; spell them apart")
+                raise BadInput(f"grid values {point} and {({k: rows[name][k] for k in point})} give the "
+                               f"same folder name {name!r}; spell them apart")
             continue  # the grid names one run twice (two spellings of a value)
         row = {**point, "folder": name, "status": "pending", "error": ""}
+        rows[name] = row
         try:
-            check_parameters(scene, point_sets)  # every check a run would make before it starts
+            params, _ = check_parameters(scene, point_sets)  # every check a run would make before it starts
         except ValueError as exc:
             row.update(status="failed", error=f"ValueError: {exc}")
-            rows[name] = row
             continue
         if is_complete(out / name, params):
             row.update(status="ok", skipped=True, **_scalars(json.loads((out / name / "summary.json").read_text())))
+        elif (why := _runnable(out / name)) is not None:
+            row.update(status="failed", error=why)
         else:
             pending.append((name, point_sets))
-        rows[name] = row
-    write_json(out / "sweep.json", {"scene": scene_name, "grid": grid, "sets": base})
-    earlier = _earlier_rows(out, rows)  # runs of earlier grids stay in the table
-    rows.update(earlier)
-    _write_table(out, rows)
-    if pending:
-        _run_pending(scene_name, pending, out, rows, workers, scheduler, progress, retries)
+    return rows, pending
+
+
+def sweep(scene_name: str, grid_specs: list[str], out, sets: list[str] | None = None, workers: int = 2,
+          scheduler: str | None = None, progress: bool = True, retries: int = 1, scheduler_file=None) -> list[dict]:
+    """Run the product of the grids; returns the rows of ``sweep.csv``.  Bad input is
+    refused (BadInput) before anything is written or a cluster is started."""
+    from .cli import load_scene
+
+    scene = load_scene(scene_name)
+    address = cluster_address(workers, scheduler, scheduler_file)
+    grid = parse_grid(grid_specs)
+    base = list(sets or [])
+    out = Path(out)
+    check_sweep_folder(out, scene_name)
+    rows, pending = _plan(scene, grid, base, out)
+    with contextlib.ExitStack() as stack:
+        # connected before the folder is made: an unreachable scheduler leaves nothing behind
+        client = stack.enter_context(dask_client(workers, address, retries)) if pending else None
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            write_json(out / "sweep.json", {"scene": scene_name, "grid": grid, "sets": base})
+        except OSError as exc:
+            raise BadInput(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+        earlier = _earlier_rows(out, rows)  # runs of earlier grids stay in the table
+        rows.update(earlier)
+        _write_table(out, rows)
+        if pending:
+            _collect(client, scene_name, pending, out, rows, progress, retries)
     table = [r for name, r in rows.items() if name not in earlier]
     report = getattr(scene, "sweep_report", None)
     if report is not None:
@@ -155,16 +303,19 @@ def sweep(scene_name: str, grid_specs: list[str], out, sets: list[str] | None = 
     return table
 
 
+CONNECT_TIMEOUT_S = 10.0  # Dask's default, 30 s, is a long wait for a mistyped address
+
+
 @contextlib.contextmanager
-def dask_client(workers: int = 2, scheduler: str | None = None, retries: int = 1):
+def dask_client(workers: int = 2, address: str | None = None, retries: int = 1):
     """A Dask client: on a local cluster of ``workers`` single-threaded processes (closed
-    on exit), or on the existing scheduler at ``scheduler``."""
+    on exit), or on the existing scheduler at ``address`` (BadInput when none answers)."""
     from dask.distributed import Client, LocalCluster
 
     import dask
 
     cluster = None
-    if scheduler is None:
+    if address is None:
         # workers stopped by a Ctrl-C leave a semaphore to multiprocessing's resource
         # tracker (a child process, told through the environment), which would say so
         os.environ.setdefault("PYTHONWARNINGS", "ignore::UserWarning:multiprocessing.resource_tracker")
@@ -176,7 +327,12 @@ def dask_client(workers: int = 2, scheduler: str | None = None, retries: int = 1
                                    silence_logs=logging.CRITICAL, preload=["warpballoon.sweep"])
         client = Client(cluster)
     else:
-        client = Client(scheduler)
+        try:
+            client = Client(address, timeout=CONNECT_TIMEOUT_S)
+        except OSError:
+            raise BadInput(f"no Dask scheduler answered at {address} within {CONNECT_TIMEOUT_S:g} s") from None
+        except ValueError as exc:
+            raise BadInput(f"{address!r} is not a Dask scheduler address ({exc})") from None
     try:
         yield client
     finally:
@@ -187,33 +343,53 @@ def dask_client(workers: int = 2, scheduler: str | None = None, retries: int = 1
             cluster.close()
 
 
-def _run_pending(scene_name, pending, out, rows, workers, scheduler, progress, retries):
-    with dask_client(workers, scheduler, retries) as client:
-        _collect(client, scene_name, pending, out, rows, progress, retries)
-
-
 def _collect(client, scene_name, pending, out, rows, progress, retries):
+    """Submit the pending runs; as each comes back, write its files into ``out/<run>`` and
+    its row into the table.  A run that failed is submitted again, ``retries`` times."""
     from dask.distributed import as_completed
 
     bar = tqdm(total=len(pending), desc=f"sweep {scene_name}", disable=not progress)
+    tries, futures = {}, {}
+
+    def submit(name, sets):
+        tries[name] = tries.get(name, 0) + 1
+        fut = client.submit(run_point, scene_name, sets, key=f"{name}-{uuid.uuid4().hex}", pure=False)
+        futures[fut] = (name, sets)
+        return fut
+
     try:
-        futures = {client.submit(run_point, scene_name, sets, str(out / name), key=f"{name}-{uuid.uuid4().hex}",
-                                 retries=retries, pure=False): name for name, sets in pending}
-        for fut in as_completed(futures):
-            name = futures[fut]
+        done = as_completed([submit(name, sets) for name, sets in pending])
+        for fut in done:
+            name, sets = futures.pop(fut)
             try:
-                summary = fut.result()
-                if "rejected" in summary:
-                    rows[name].update(status="failed", error=summary["rejected"])
-                else:
-                    rows[name].update(status="ok", error="", **_scalars(summary))
-            except Exception as exc:  # a run's failure (or its worker's death) is recorded, the sweep goes on
+                result = fut.result()
+            except Exception as exc:  # its worker died (the scheduler retries that) or the cluster failed
                 rows[name].update(status="failed", error=f"{type(exc).__name__}: {exc}")
+            else:
+                if result["status"] == "failed" and tries[name] <= retries:
+                    done.add(submit(name, sets))
+                    continue
+                _record(out / name, result, rows[name])
             _write_table(out, rows)
             bar.update(1)
     finally:
         bar.close()
         _write_table(out, rows)
+
+
+def _record(folder: Path, result: dict, row: dict) -> None:
+    """A finished run's files into ``folder`` (a run refused before it started has none)
+    and its outcome into ``row``."""
+    try:
+        if "summary.json" in result["files"]:
+            write_run(folder, result["files"])
+    except (OSError, ValueError) as exc:
+        row.update(status="failed", error=f"its files could not be written into {folder}: {exc}")
+        return
+    if result["status"] == "ok":
+        row.update(status="ok", error="", **_scalars(json.loads(result["files"]["summary.json"])))
+    else:
+        row.update(status="failed", error=result["error"])
 
 
 def _earlier_rows(out: Path, rows: dict) -> dict:
