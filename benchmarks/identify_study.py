@@ -84,9 +84,11 @@ def main() -> None:
                             "--fit", ",".join(FIT), "--out", str(out / tag), "--overwrite", "--no-progress",
                             *more] + sets_args(sets))
         rec = {"case": tag, "data": data, "start_factor": factor, "exit": rc, "wall_s": wall}
-        if rc != 0:
+        found = out / tag / "identified.json"
+        if not found.exists():  # a fit stopped by --max-runs (exit 1) still writes its best point
             return {**rec, "error": err}
-        r = json.loads((out / tag / "identified.json").read_text())
+        r = json.loads(found.read_text())
+        rec["converged"] = r.get("converged", rc == 0)
         rec.update({n: {"true": truth[n], "fitted": r["parameters"][n]["value"],
                         "relative_error": r["parameters"][n]["value"] / truth[n] - 1.0,
                         "standard_error": r["parameters"][n]["standard_error"],
@@ -105,12 +107,12 @@ def main() -> None:
         records = list(pool.map(fit, plain))
     records += [fit(j) for j in jobs if j[3]]
     (out / "study.json").write_text(json.dumps(records, indent=1))
-    lines = ["| case | exit | c (rel. err, z) | k1 (rel. err, z) | aspect (rel. err, z) | rms misfit | forward runs | wall s |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| case | exit | converged | c (rel. err, z) | k1 (rel. err, z) | aspect (rel. err, z) | rms misfit | "
+             "forward runs | wall s |", "|---|---|---|---|---|---|---|---|---|"]
     for r in records:
         cell = lambda n: "–" if n not in r else (f"{r[n]['fitted']:.5g} ({100 * r[n]['relative_error']:+.3f} %, "  # noqa: E731
                                                 f"{r[n]['z']:+.2f})" if r[n]["z"] is not None else f"{r[n]['fitted']:.5g}")
-        lines.append(f"| {r['case']} | {r['exit']} | {cell('tissue_c')} | {cell('tissue_k1')} | {cell('aspect')} | "
+        lines.append(f"| {r['case']} | {r['exit']} | {r.get('converged', '–')} | {cell('tissue_c')} | {cell('tissue_k1')} | {cell('aspect')} | "
                      f"{r.get('rms_misfit', float('nan')):.3g} | {r.get('forward_runs', '–')} | {r['wall_s']:.0f} |")
     (out / "study.md").write_text("\n".join(lines) + "\n")
     print(json.dumps(records, indent=1))
