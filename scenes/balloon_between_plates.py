@@ -79,9 +79,9 @@ from warpballoon.loads import GasLaw
 from warpballoon.materials import make_material
 from warpballoon.model import Control, Model
 from warpballoon.plots import plot_curves, render_surface
-from warpballoon.reference import PlatesProblem, sphere_pressure
+from warpballoon.reference import PlatesProblem, StickSlipPlates, sphere_pressure
 from warpballoon.papers import cite
-from warpballoon.scene import Param, check_accuracy, length, script_main
+from warpballoon.scene import Param, caution, check_accuracy, length, script_main
 from warpballoon.setups import sphere_model
 from warpballoon.solvers.loadstep import StepFailed, continuation
 
@@ -153,6 +153,13 @@ def check(p: dict) -> None:
         raise ValueError(f"friction coefficients must be >= 0 (inf for no slip), got {p['friction']}")
     if p["plate_start_gap"] < 0:
         raise ValueError(f"plate_start_gap {p['plate_start_gap']} m < 0: the plates would start inside the balloon")
+    reach = p["stretch"] * p["radius"] + p["plate_start_gap"]
+    if not p["max_displacement"] < reach:
+        raise ValueError(f"max_displacement {p['max_displacement']} m must stay below the inflated radius plus the "
+                         f"start gap ({reach:.4g} m): the plates would meet at the equator")
+    if not p["plate_start_gap"] < p["max_displacement"]:
+        raise ValueError(f"plate_start_gap {p['plate_start_gap']} m: the plate never reaches the balloon within "
+                         f"max_displacement = {p['max_displacement']} m")
     if p["gas"] not in GASES:
         raise ValueError(f"gas must be isothermal, adiabatic or constant, got {p['gas']!r}")
     if p["gas"] == "adiabatic" and not p["gamma"] > 1:
@@ -311,39 +318,99 @@ def meridian_profile(model: Model, state, r0: float, n_bins: int = 36) -> dict:
     return {k: np.asarray(v, float) for k, v in cols.items()}
 
 
-class References:
-    """The ODE references traced once and interpolated in plate displacement.  The ODE
-    counts the displacement from first touch; the scene's plate starts ``plate_start_gap``
-    above the pole, so every look-up is shifted by it (no reference before touch)."""
+def reference_kind(mu: float) -> str:
+    """The ODE reference a run at friction ``mu`` is compared with."""
+    return "frictionless" if mu == 0 else "no_slip" if np.isinf(mu) else "stick_slip"
 
-    def __init__(self, mat, p: dict, no_slip: bool, progress: bool = False):
-        prob = PlatesProblem(mat, p["radius"], p["thickness"], p["stretch"], gas=p["gas"], gamma=p["gamma"],
-                             ambient=p["ambient_pressure"])
+
+class References:
+    """The ODE references traced once and interpolated in plate displacement: frictionless,
+    no slip (the bounds of every finite μ) and the stick–slip march of each finite μ.  The
+    ODE counts the displacement from first touch; the scene's plate starts
+    ``plate_start_gap`` above the pole, so every look-up is shifted by it (no reference
+    before touch)."""
+
+    STICK_SLIP_STEPS = 120  # the march's contact-angle steps per 0.9 rad
+
+    def __init__(self, mat, p: dict, frictions, progress: bool = False):
+        gas = dict(gas=p["gas"], gamma=p["gamma"], ambient=p["ambient_pressure"])
+        prob = PlatesProblem(mat, p["radius"], p["thickness"], p["stretch"], **gas)
         self.offset = float(p["plate_start_gap"])
-        self.curves = {}
+        self.curves, self.exact = {}, {}
+        finite = sorted({m for m in frictions if 0 < m < np.inf})
+        no_slip = any(m > 0 for m in frictions)
         angles = np.linspace(0.0, 1.0, 26)
-        with tqdm(total=len(angles) + (90 if no_slip else 0), desc=f"{NAME} ODE references", disable=not progress,
-                  leave=False) as bar:
+        total = len(angles) + (90 if no_slip else 0)
+        with tqdm(total=total, desc=f"{NAME} ODE references", disable=not progress, leave=False) as bar:
             self.curves["frictionless"] = prob.frictionless(angles, on_step=lambda s: bar.update(1))
             if no_slip:
                 self.curves["no_slip"] = prob.no_slip(angle_max=0.9, n_steps=90, on_step=lambda s: bar.update(1))
+            # the march costs ~0.2 s a step: trace it as far as the squeeze goes (the contact
+            # angle of the frictionless curve at the last displacement, with a margin)
+            reach = np.interp(p["max_displacement"] - self.offset, self.displacements("frictionless") - self.offset,
+                              angles)
+            angle_max = float(min(0.9, reach + 0.1))
+            steps = max(30, round(self.STICK_SLIP_STEPS * angle_max / 0.9))
+            bar.total += steps * len(finite)
+            for mu in finite:
+                ss = StickSlipPlates(mat, p["radius"], p["thickness"], p["stretch"], mu, **gas)
+                try:
+                    self.curves[("stick_slip", mu)] = ss.curve(angle_max=angle_max, n_steps=steps,
+                                                               on_step=lambda s: bar.update(1))
+                    # the profiles' states solved at their displacements, not the nearest step
+                    wanted = [d - self.offset for d in profile_displacements(p) if d > self.offset]
+                    self.exact[("stick_slip", mu)] = dict(zip(wanted, ss.at(wanted))) if wanted else {}
+                except (RuntimeError, ValueError) as exc:
+                    self.curves.pop(("stick_slip", mu), None)
+                    caution(f"mu = {mu:g}: no stick-slip reference ({exc}); compared with its bounds only")
 
-    def displacements(self, kind: str) -> np.ndarray:
-        """The scene's plate displacements (m) of the reference solutions of ``kind``."""
-        return np.array([s.plate_displacement for s in self.curves[kind]]) + self.offset
+    def for_run(self, mu: float) -> dict:
+        """{column label: curve key} of the references a run at friction ``mu`` reports."""
+        keys = {"frictionless": "frictionless", "no_slip": "no_slip", "stick_slip": ("stick_slip", mu)}
+        return {label: key for label, key in keys.items() if key in self.curves}
 
-    def at(self, kind: str, displacement: float) -> dict:
-        sols = self.curves[kind]
-        d = self.displacements(kind)
+    def displacements(self, key) -> np.ndarray:
+        """The scene's plate displacements (m) of the reference solutions of ``key``."""
+        return np.array([s.plate_displacement for s in self.curves[key]]) + self.offset
+
+    def at(self, key, displacement: float) -> dict:
+        sols = self.curves[key]
+        d = self.displacements(key)
+        names = ["plate_force", "contact_radius", "equator_radius", "pressure", "volume"]
+        if isinstance(key, tuple):
+            names.append("front_radius")
         out = {}
-        for key in ("plate_force", "contact_radius", "equator_radius", "pressure", "volume"):
-            v = np.array([getattr(s, key) for s in sols])
-            out[key] = float(interp1d(d, v, kind="cubic")(displacement)) if d[0] <= displacement <= d[-1] \
+        for name in names:
+            v = np.array([getattr(s, name) for s in sols])
+            # the front jumps where the slip starts or reaches the pole: a cubic would ring there
+            kind = "linear" if name == "front_radius" else "cubic"
+            out[name] = float(interp1d(d, v, kind=kind)(displacement)) if d[0] <= displacement <= d[-1] \
                 else np.nan
         return out
 
-    def profile(self, kind: str, displacement: float) -> dict:
-        return self.curves[kind][int(np.argmin(np.abs(self.displacements(kind) - displacement)))].profile
+    def profile(self, key, displacement: float) -> dict:
+        exact = self.exact.get(key, {})
+        for d, sol in exact.items():
+            if abs(d + self.offset - displacement) < 1e-12:
+                return sol.profile
+        return self.curves[key][int(np.argmin(np.abs(self.displacements(key) - displacement)))].profile
+
+
+def slip_front(contact: ContactTerm, x: np.ndarray, hist, before, contact_radius: float, r0: float) -> float | None:
+    """The radius (m) of the innermost contact node that slid during the last step (its
+    anchor moved since ``before``, the previous step's contact history): the front of the
+    slip zone.  The contact radius while every node sticks, None before contact.  The
+    status of the last friction pass would not do: a node that slid during the step ends
+    it on or inside the cone (the anchor trails it by exactly the cap)."""
+    if not np.any(hist.anchored):
+        return None
+    if before is None:
+        return contact_radius
+    both = (hist.anchored == 1) & (before.anchored == 1)
+    slid = both & (np.linalg.norm(hist.anchor - before.anchor, axis=1) > 1e-9 * r0)
+    if not slid.any():
+        return contact_radius
+    return float(np.linalg.norm(x[contact.nodes_np[slid], :2], axis=1).min())
 
 
 def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bool) -> dict:
@@ -368,7 +435,7 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
     invariant0 = gas.invariant(p_s, st.volume) if gas else p_s
     csv_writer = ObservablesCSV(out / "observables.csv")
     rec = RunRecorder(csv_writer, model, out / "vtu" if p["vtu"] else None)
-    rows, profiles = [], {}
+    rows, profiles, anchors = [], {}, {}
     profile_at = profile_displacements(p)
 
     def on_step(k, s):
@@ -393,18 +460,27 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
                "slip_nodes": int(np.sum(hist.status == SLIP)), "fire_fallbacks": s.extra.get("fire_fallbacks", 0),
                "predictor_discarded": s.extra.get("predictor_discarded", 0), "cutbacks": s.extra.get("cutbacks", 0),
                "wrinkled_fraction": wrinkled, "iterations": s.iterations}
+        if mu > 0 and not np.isinf(mu):
+            row["slip_front_radius_m"] = slip_front(contact, s.x, hist, anchors.get("last"), radius, r0)
+            anchors["last"] = hist
         if refs is not None:
-            for kind in refs.curves:
+            for label, kind in refs.for_run(mu).items():
                 ref = refs.at(kind, d) if d > 0 else None
-                for key in ("plate_force", "contact_radius", "equator_radius", "pressure"):
+                for key in ("plate_force", "contact_radius", "equator_radius", "pressure") + \
+                        (("front_radius",) if label == "stick_slip" else ()):
                     unit = {"plate_force": "N", "pressure": "Pa"}.get(key, "m")
-                    row[f"{kind}_{key}_{unit}"] = ref[key] if ref else None
+                    row[f"{label}_{key}_{unit}"] = ref[key] if ref else None
         rec.step(row, s, {"contact_status": hist.status.astype(float), "contact_force_N": f,
                           "contact_traction_Pa": traction})
         rows.append(row)
         for dp in profile_at:
             if abs(d - dp) < 1e-9:
                 profiles[dp] = meridian_profile(model, s, r0)
+                for label, kind in (refs.for_run(mu).items() if refs is not None else ()):
+                    rp = refs.profile(kind, dp)
+                    for key, ref_key in (("stretch_meridional", "stretch_meridional"), ("rho_m", "rho")):
+                        profiles[dp][f"{label}_{key}"] = np.interp(profiles[dp]["alpha_rad"], rp["alpha"],
+                                                                   rp[ref_key])
                 write_table(out / f"profile_{100 * dp:.2f}cm.csv", profiles[dp])
         bar.update(1)
 
@@ -444,9 +520,10 @@ def _plot_run(out, p, mu, rows, refs):
         curves = [{"x": d, "y": [r[f"{key}_{unit}"] for r in rows], "label": f"warpballoon, mu = {mu:g}",
                    "style": "points"}]
         if refs is not None:
-            for kind in refs.curves:
+            for label, kind in refs.for_run(mu).items():
                 curves.append({"x": 100 * refs.displacements(kind), "y": [getattr(s, key) for s in refs.curves[kind]],
-                               "label": f"ODE reference, {kind}"})
+                               "label": f"ODE reference, {label.replace('_', '-')}" +
+                                        (f", mu = {mu:g}" if label == "stick_slip" else "")})
         plot_curves(out / f"{key}.png", "plate displacement [cm]", f"{label} [{unit}]", curves,
                     f"Balloon between plates, {p['gas']} gas")
 
@@ -454,7 +531,7 @@ def _plot_run(out, p, mu, rows, refs):
 def run(p: dict, out: Path, progress: bool = True) -> dict:
     mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
     mus = list(p["friction"])
-    refs = References(mat, p, no_slip=any(m > 0 for m in mus), progress=progress) if p["reference"] else None
+    refs = References(mat, p, mus, progress=progress) if p["reference"] else None
     results = []
     for mu in mus:
         sub = out if len(mus) == 1 else out / f"mu_{mu:g}"
@@ -464,8 +541,8 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         rows = [r for r in res["rows"] if r["plate_displacement_m"] > 0]
         entry = {k: res[k] for k in ("friction", "wall_time_s", "max_penetration_m", "allowed_penetration_m",
                                      "steps", "newton_iterations", "solver")}
-        if refs is not None:
-            kind = "no_slip" if np.isinf(res["friction"]) else "frictionless"
+        kind = reference_kind(res["friction"])
+        if refs is not None and kind in refs.for_run(res["friction"]):
             errs = {}
             for key, unit in (("plate_force", "N"), ("contact_radius", "m"), ("equator_radius", "m"),
                               ("pressure", "Pa")):
@@ -478,9 +555,8 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
                 if errs[key] is not None:
                     check_accuracy(errs[key], f"mu = {res['friction']:g}: the {key.replace('_', ' ')}", limit,
                                    f"use a larger n than {p['n']}")
-            if res["friction"] == 0 or np.isinf(res["friction"]):
-                report.append(f"mu = {res['friction']:g}: largest deviation from the {kind} reference: " +
-                              ", ".join(f"{k} {100 * v:.2f} %" for k, v in errs.items() if v is not None))
+            report.append(f"mu = {res['friction']:g}: largest deviation from the {kind.replace('_', '-')} reference: "
+                          + ", ".join(f"{k} {100 * v:.2f} %" for k, v in errs.items() if v is not None))
         fb = [abs(r["force_balance_error"]) for r in rows if r["force_balance_error"] is not None]
         entry["max_force_balance_error"] = max(fb) if fb else None
         entry["max_gas_invariant_change"] = max(abs(r["gas_invariant_change"]) for r in res["rows"])
@@ -505,8 +581,7 @@ def _table2(out, p, results, refs):
         for r in res["rows"]:
             for d, (th, ex) in PAPER_TABLE2.items():
                 if abs(r["plate_displacement_m"] - d) < 1e-9:
-                    kind = "no_slip" if np.isinf(res["friction"]) else "frictionless"
-                    ref = r.get(f"{kind}_equator_radius_m")
+                    ref = r.get(f"{reference_kind(res['friction'])}_equator_radius_m")
                     cols["plate_displacement_m"].append(d)
                     cols["friction"].append(res["friction"])
                     cols["equator_radius_over_r0"].append(r["equator_radius_m"] / p["radius"])
@@ -536,10 +611,12 @@ def _profile_figures(out, p, results, refs):
             axes[0].plot(prof["alpha_rad"], prof["stretch_meridional"], "o-", ms=3, label=f"mu = {res['friction']:g}")
             axes[1].plot(prof["alpha_rad"], prof["rho_m"] / p["radius"], "o-", ms=3, label=f"mu = {res['friction']:g}")
         if refs is not None:
-            for kind in refs.curves:
+            kinds = {kind: label for res in have for label, kind in refs.for_run(res["friction"]).items()}
+            for kind, label in kinds.items():
                 rp = refs.profile(kind, dp)
-                axes[0].plot(rp["alpha"], rp["stretch_meridional"], "-", lw=1.2, label=f"ODE {kind}")
-                axes[1].plot(rp["alpha"], rp["rho"] / p["radius"], "-", lw=1.2, label=f"ODE {kind}")
+                name = f"ODE {label.replace('_', '-')}" + (f", mu = {kind[1]:g}" if isinstance(kind, tuple) else "")
+                axes[0].plot(rp["alpha"], rp["stretch_meridional"], "-", lw=1.2, label=name)
+                axes[1].plot(rp["alpha"], rp["rho"] / p["radius"], "-", lw=1.2, label=name)
         axes[0].set_ylabel("meridian stretch λα")
         axes[1].set_ylabel("ρ / r0")
         for ax in axes:

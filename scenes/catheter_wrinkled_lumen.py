@@ -160,6 +160,7 @@ PARAMETERS = [
 ]
 
 
+MAX_FINE_STEPS = 1e5
 CONTINUUM_ONLY = ("axial_stretch", "dense_thickness", "outer_radius", "tissue_dense_elements", "tissue_loose_elements",
                   "bulk_modulus")
 
@@ -211,12 +212,18 @@ def check(p: dict) -> None:
             raise ValueError(f"{key} must be positive (or 0 for the tissue_set value), got {p[key]}")
         if p[key] > 0 and p["tissue"] == "rigid":
             raise ValueError(f"{key} sets the tissue law: use it with tissue=compliant or tissue=continuum")
+    if p["tissue"] == "rigid":
+        ignored(p, PARAMETERS, ["tissue_set"], "tissue=rigid", "tissue=compliant or tissue=continuum")
     if p["wall_law"] not in ("tube", "ring"):
         raise ValueError(f"wall_law must be tube or ring, got {p['wall_law']!r}")
     if any(not 0.0 <= a <= 90.0 for a in p["sensor_angles"]) or not 0.0 < p["sensor_width"] <= 90.0:
         raise ValueError("sensor_angles must lie in [0, 90] deg (the quarter) and sensor_width in (0, 90] deg")
     if p["n_theta"] < 8 or p["growth"] <= 1.0:
         raise ValueError("n_theta must be >= 8 and growth > 1")
+    fine_steps = min(p["fine_until"], p["max_pressure"]) / p["fine_step"]
+    if fine_steps > MAX_FINE_STEPS:  # before the schedule is built: 1e-9 Pa asked for 14.6 TiB
+        raise ValueError(f"fine_step {p['fine_step']} Pa makes {fine_steps:.3g} steps up to fine_until; "
+                         f"at most {MAX_FINE_STEPS:g}")
     if not p["fine_until"] >= 0 or any(not v >= 0 for v in p["render_at"]):
         raise ValueError(f"fine_until and render_at must be >= 0 Pa, got {p['fine_until']} and {p['render_at']}")
     beyond = [v for v in p["render_at"] if v > p["max_pressure"]]

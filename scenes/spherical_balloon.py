@@ -43,6 +43,7 @@ PARAMETERS = [
 ]
 
 
+MAX_STRETCH = 20.0
 MAX_PRESSURE_ERROR = 0.02  # p(λ) further off the closed form: the mesh is too coarse (n = 12: 0.46 %)
 
 
@@ -51,8 +52,9 @@ def check(p: dict) -> None:
     if not p["thickness"] < p["radius"]:
         raise ValueError(f"thickness {p['thickness']} m must be far below the radius {p['radius']} m (a membrane)")
     positive(p, "max_pressure")
-    if not p["max_stretch"] > 1:
-        raise ValueError(f"max_stretch must exceed 1, got {p['max_stretch']}")
+    if not 1 < p["max_stretch"] <= MAX_STRETCH:
+        raise ValueError(f"max_stretch must lie in (1, {MAX_STRETCH:g}], got {p['max_stretch']} (rubbers break "
+                         f"below λ 10)")
     one_of(p, "control", ("volume", "pressure"))
     other = "pressure" if p["control"] == "volume" else "volume"
     ignored(p, PARAMETERS, ["max_pressure" if other == "pressure" else "max_stretch"], f"control={p['control']}",
@@ -121,7 +123,8 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     errs = [abs(r["pressure_error"]) for r in rows[1:]]
     check_accuracy(max(errs), "the simulated p(λ)", MAX_PRESSURE_ERROR, f"use a larger n than {p['n']}")
     limit = sphere_limit_point(mat, p["radius"], p["thickness"])
-    if p["control"] == "pressure" and limit is not None and p["max_pressure"] > limit[1]:
+    # past the maximum on the curve (a mesh's own maximum lies a little off the closed form's)
+    if p["control"] == "pressure" and limit is not None and rows[-1]["stretch"] > limit[0]:
         caution(f"the pressure schedule (up to {p['max_pressure']:.6g} Pa) passes the closed-form pressure maximum "
                 f"{limit[1]:.6g} Pa at λ = {limit[0]:.4f}: pressure control cannot follow the curve beyond it "
                 f"(use control=volume)")

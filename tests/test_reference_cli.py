@@ -44,3 +44,29 @@ def test_reference_out_that_cannot_be_written_is_refused_in_one_line(tmp_path, c
     assert main(["reference", "sphere", "--set", "points=5", "--out", str(target)]) == 2
     assert capsys.readouterr().err.splitlines() == [f"error: --out {target}: cannot write it (Not a directory)"]
     assert afile.read_text() == "mine" and sorted(tmp_path.iterdir()) == [afile]
+
+
+def test_plates_reference_for_all_three_contact_conditions(tmp_path, capsys):
+    """Frictionless, stick–slip and no-slip rows; at the same contact angle friction can only
+    add plate force (the stuck material holds the balloon wider), and only stick–slip has
+    a front."""
+    import csv
+
+    last = {}
+    for mu in ("0", "0.1", "inf"):
+        out = tmp_path / f"plates_{mu}.csv"
+        assert main(["reference", "plates", "--set", f"friction={mu}", "--set", "max_contact_angle=0.4",
+                     "--set", "points=16", "--out", str(out)]) == 0
+        rows = list(csv.DictReader(out.open()))
+        assert ("front_radius_m" in rows[0]) == (mu == "0.1")
+        last[mu] = {k: float(v) for k, v in rows[-1].items()}
+    assert last["0"]["contact_angle_rad"] == last["inf"]["contact_angle_rad"] == pytest.approx(0.4)
+    assert last["0"]["plate_force_N"] < last["0.1"]["plate_force_N"] < last["inf"]["plate_force_N"]
+    assert last["0.1"]["front_radius_m"] == 0.0  # μ = 0.1 slides all over past 2.8 mm of travel
+    capsys.readouterr()
+    for bad, match in (("friction=-1", "friction must be >= 0"), ("max_contact_angle=2", "max_contact_angle"),
+                       ("material=ogden", "material must be one of")):
+        assert main(["reference", "plates", "--set", bad, "--out", str(tmp_path / "bad.csv")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and match in err[0]
+        assert not (tmp_path / "bad.csv").exists()

@@ -75,6 +75,12 @@ def test_a_mesh_too_coarse_is_warned_with_its_measured_error(tmp_path):
     (catheter_wrinkled_lumen, ["wall_law=ring"], "wall_law is used only with tissue=compliant"),
     (catheter_wrinkled_lumen, ["tissue=compliant", "penetration=0.1"], "penetration is used only with tissue=rigid"),
     (catheter_wrinkled_lumen, ["render_at=20000"], r"render_at \[20000.0\] Pa lies beyond max_pressure"),
+    (catheter_wrinkled_lumen, ["fine_step=1e-9"], "makes 2e\\+12 steps"),
+    (catheter_wrinkled_lumen, ["tissue_set=sample1"], "tissue_set is used only with tissue=compliant"),
+    (spherical_balloon, ["max_stretch=1e308"], r"max_stretch must lie in \(1, 20\]"),
+    (spherical_balloon, ["c10=-5e4"], "c10 must be positive for mooney_rivlin"),
+    (plates, ["n=8", "max_displacement=0.2"], "must stay below the inflated radius"),
+    (plates, ["plate_start_gap=10"], "the plate never reaches the balloon"),
 ])
 def test_values_that_used_to_fail_late_are_refused_first(tmp_path, scene, sets, match):
     out = tmp_path / "run"
@@ -128,3 +134,35 @@ def test_the_readme_names_every_paper():
     for seed, title in PAPERS.items():
         assert title.split(": ", 1)[-1].replace("Rigid-Flexible", "Rigid–Flexible") in readme, seed
         assert cite(seed, "Fig. 1").startswith(f"seed {seed} Fig. 1 (")
+
+
+def test_without_a_tangent_no_snap_through_is_claimed(tmp_path):
+    """FIRE has no tangent to predict the volume change: every step of more than 5 % was
+    taken for a jump (one at 14531 → 15000 Pa, below the 16421 Pa maximum)."""
+    summary = execute(spherical_balloon, ["control=pressure", "solver=fire", "max_pressure=15000", "n=6", "steps=4",
+                                          "vtu=false"], tmp_path / "run", progress=False)
+    assert summary["snap_through"] == []
+
+
+def test_a_collapsed_free_tube_is_not_an_equilibrium(tmp_path):
+    """A coarse tube's 5 kPa step converged to λ = 0.31: below its stress-free volume under a
+    positive pressure, which no inflation reaches; it is now cut back onto the inflated branch."""
+    summary = execute(catheter_free_inflation, ["n_theta=8", "steps=3", "vtu=false"], tmp_path / "run",
+                      progress=False)
+    for case in summary["cases"].values():
+        assert case["final_hoop_stretch"] > 1.5 and case["max_pressure_error"] < 0.02, case
+
+
+@pytest.mark.parametrize("args, match", [
+    (["sphere", "--set", "radius=1e300"], "radius = 1e\\+300 m lies outside"),
+    (["cylinder", "--set", "thickness=1"], "must be far below the radius"),
+    (["sphere", "--set", "points=1000000000"], "points must be at most"),
+])
+def test_reference_lengths_are_checked(tmp_path, capsys, args, match):
+    import re
+
+    out = tmp_path / "ref.csv"
+    assert main(["reference", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(match, err[0]), err
+    assert not out.exists()

@@ -13,8 +13,8 @@ import numpy as np
 from . import __version__
 from . import scene as _scene
 from .io import write_table
-from .scene import (EXIT_CODES, BadInput, Param, add_run_arguments, at_least, check_material, describe, positive,
-                    resolve, run_reporting)
+from .scene import (EXIT_CODES, BadInput, Param, add_run_arguments, at_least, check_material, describe, length,
+                    one_of, positive, resolve, run_reporting)
 
 
 def load_scene(name: str):
@@ -35,7 +35,12 @@ REFERENCE_DESCRIPTIONS = {
     "cylinder": "closed-form p(λθ) of a cylindrical membrane at a fixed axial stretch (hoop_stretch, pressure_Pa)",
     "clamped_disk": "inflation of a clamped disk by the axisymmetric membrane ODEs (pole_stretch, pressure_Pa, "
                     "pole_height_m, volume_m3)",
+    "plates": "a sealed balloon pressed between two plates (seed 000) by the axisymmetric membrane ODEs: "
+              "frictionless (friction=0), stick-slip (0 < friction < inf) or no slip (inf); plate_displacement_m, "
+              "contact_angle_rad, plate_force_N, contact_radius_m, equator_radius_m, pressure_Pa, volume_m3 "
+              "(and front_radius_m, the innermost slipping radius, for stick-slip)",
 }
+MAX_ROWS = 100_000
 _ROWS = Param("points", 200, "-", "number of rows, evenly spaced in the stretch")
 REFERENCES = {
     "sphere": _MATERIAL + [Param("radius", 0.05, "m", "reference radius R"),
@@ -49,6 +54,16 @@ REFERENCES = {
                                  Param("thickness", 1.57e-3, "m", "sheet thickness H"),
                                  Param("max_pole_stretch", 3.5, "-", "largest pole stretch (the last row)"),
                                  Param("points", 40, "-", "number of rows, evenly spaced in the pole stretch")],
+    "plates": [Param("material", "mooney_rivlin", "-", "neo_hookean or mooney_rivlin"),
+               Param("c10", 0.9e6, "Pa", "C10"), Param("c01", 0.1e6, "Pa", "C01 (mooney_rivlin)"),
+               Param("radius", 0.05, "m", "uninflated radius r0"), Param("thickness", 3e-4, "m", "wall thickness h"),
+               Param("stretch", 3.0, "-", "stretch of the free balloon before contact"),
+               Param("friction", 0.0, "-", "Coulomb coefficient mu; inf = no slip"),
+               Param("gas", "isothermal", "-", "isothermal, adiabatic or constant (pressure)"),
+               Param("gamma", 1.4, "-", "heat-capacity ratio of the adiabatic gas; inf = a fixed gas volume"),
+               Param("ambient_pressure", 0.0, "Pa", "outside pressure the gas law adds: (p + p_amb) V^gamma = const"),
+               Param("max_contact_angle", 0.9, "-", "largest contact angle, rad (the last row)"),
+               Param("points", 46, "-", "number of rows (stick-slip: load steps of its march)")],
 }
 
 
@@ -59,9 +74,24 @@ def describe_references() -> str:
 
 
 def check_reference(case: str, p: dict) -> None:
+    if case == "plates":
+        one_of(p, "material", ("neo_hookean", "mooney_rivlin"))
     check_material(p, REFERENCES[case])
-    positive(p, "radius", "thickness")
+    length(p, "radius", "thickness")
+    if not p["thickness"] < p["radius"]:
+        raise BadInput(f"thickness {p['thickness']} m must be far below the radius {p['radius']} m (a membrane)")
     at_least(p, "points", 2)
+    if p["points"] > MAX_ROWS:
+        raise BadInput(f"points must be at most {MAX_ROWS}, got {p['points']}")
+    if case == "plates":
+        one_of(p, "gas", ("isothermal", "adiabatic", "constant"))
+        if not p["friction"] >= 0:
+            raise BadInput(f"friction must be >= 0 (inf for no slip), got {p['friction']}")
+        if not 0.0 < p["max_contact_angle"] < 1.5:
+            raise BadInput(f"max_contact_angle must lie in (0, 1.5) rad, got {p['max_contact_angle']}")
+        if not p["stretch"] > 1 or not p["gamma"] >= 1:
+            raise BadInput(f"stretch must exceed 1 and gamma be >= 1, got {p['stretch']} and {p['gamma']}")
+        return
     if case == "cylinder":
         positive(p, "axial_stretch")
     key = "max_pole_stretch" if case == "clamped_disk" else "max_stretch"
@@ -77,6 +107,8 @@ def reference_table(case: str, sets) -> dict:
         raise ValueError(f"unknown reference {case!r}; available: {', '.join(REFERENCES)}")
     p = resolve(REFERENCES[case], sets)
     check_reference(case, p)
+    if case == "plates":
+        return plates_table(p)
     mat = make_material(p["material"], c10=p["c10"], c01=p["c01"], mu=p["mu"], alpha=p["alpha"])
     if case == "sphere":
         lam = np.linspace(1.0, p["max_stretch"], p["points"])
@@ -90,6 +122,31 @@ def reference_table(case: str, sets) -> dict:
     sols = disk.curve(np.linspace(1.0 + 1e-3, p["max_pole_stretch"], p["points"]))
     return {"pole_stretch": [s.pole_stretch for s in sols], "pressure_Pa": [s.pressure for s in sols],
             "pole_height_m": [s.pole_height for s in sols], "volume_m3": [s.volume for s in sols]}
+
+
+def plates_table(p: dict) -> dict:
+    from . import reference as ref
+    from .materials import make_material
+
+    mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
+    args = (mat, p["radius"], p["thickness"], p["stretch"])
+    gas = dict(gas=p["gas"], gamma=p["gamma"], ambient=p["ambient_pressure"])
+    mu, top, n = p["friction"], p["max_contact_angle"], p["points"]
+    try:
+        if mu == 0:
+            sols = ref.PlatesProblem(*args, **gas).frictionless(np.linspace(0.0, top, n))
+        elif np.isinf(mu):
+            sols = ref.PlatesProblem(*args, **gas).no_slip(angle_max=top, n_steps=n)
+        else:
+            sols = ref.StickSlipPlates(*args, mu, **gas).curve(angle_max=top, n_steps=n)
+    except RuntimeError as exc:  # the physics leaves the reference's reach (e.g. a reversed slip)
+        raise BadInput(f"plates reference: {exc}; try a smaller max_contact_angle") from exc
+    cols = {"plate_displacement_m": "plate_displacement", "contact_angle_rad": "contact_angle",
+            "plate_force_N": "plate_force", "contact_radius_m": "contact_radius",
+            "equator_radius_m": "equator_radius", "pressure_Pa": "pressure", "volume_m3": "volume"}
+    if 0 < mu < np.inf:
+        cols["front_radius_m"] = "front_radius"
+    return {col: [getattr(s, name) for s in sols] for col, name in cols.items()}
 
 
 def add_cluster_arguments(ap: argparse.ArgumentParser) -> None:

@@ -216,6 +216,8 @@ def check_material(p: dict, parameters: list[Param]) -> None:
             users = [m for m, keys in MATERIAL_KEYS.items() if key in keys]
             raise BadInput(f"{key} is a constant of {' and '.join(users)} only; material={p['material']} "
                            f"would ignore it (set material={users[0]} or leave {key} out)")
+    if p["material"] in ("neo_hookean", "mooney_rivlin") and not p["c10"] > 0:
+        raise BadInput(f"c10 must be positive for {p['material']}, got {p['c10']}")
     if p["material"] == "mooney_rivlin" and p["c01"] < 0:
         # W = C10 (I1 − 3) + C01 (I2 − 3) with C01 < 0 loses strong ellipticity at finite
         # stretch: the membrane tension stops rising and the steps fail far from any limit

@@ -5,6 +5,7 @@ from .closed_form import (cylinder_hoop_stretch, cylinder_pressure, sphere_limit
                           sphere_volume)
 from .ogden import MembraneEnergy
 from .plates import PlatesProblem, PlatesSolution
+from .stick_slip import StickSlipPlates, StickSlipSolution
 
-__all__ = ["ClampedDisk", "DiskSolution", "MembraneEnergy", "PlatesProblem", "PlatesSolution", "cylinder_hoop_stretch", "cylinder_pressure",
+__all__ = ["ClampedDisk", "DiskSolution", "MembraneEnergy", "PlatesProblem", "PlatesSolution", "StickSlipPlates", "StickSlipSolution", "cylinder_hoop_stretch", "cylinder_pressure",
            "sphere_limit_point", "sphere_pressure", "sphere_volume"]

@@ -61,6 +61,10 @@ class Stepper:
         self.fire_fallbacks = 0
         self.fire_failures = 0
         self.soft_starts = 0
+        # a free membrane (no contact term: none answers node_gaps) inflated from its
+        # stress-free shape never holds a positive pressure below that shape's volume
+        free = model.pressure is not None and not any(hasattr(t, "node_gaps") for t in model.terms)
+        self.stress_free_volume = model.volume(model.mesh.vertices) if free else None
 
     def record(self) -> dict:
         """The run's totals so far (see :func:`continuation`)."""
@@ -133,10 +137,15 @@ class Stepper:
         return polished, ok, 1
 
     def _inverted(self, state: State) -> bool:
-        """An equilibrium that encloses a negative volume under a positive pressure: the
-        membrane has passed through itself (its energy does not see a triangle flip), as
-        Newton does when a step leaps past a limit point with no branch within reach."""
-        return self.model.pressure is not None and state.pressure > 0.0 and state.volume < 0.0
+        """An equilibrium that no inflation reaches: under a positive pressure, a negative
+        enclosed volume (the membrane has passed through itself; its energy does not see a
+        triangle flip), or for a free membrane less than its stress-free volume (a coarse
+        tube collapsed to λ = 0.31 at 5 kPa).  Newton lands there when a step leaps past a
+        limit point with no branch within reach."""
+        if self.model.pressure is None or not state.pressure > 0.0:
+            return False
+        floor = 0.0 if self.stress_free_volume is None else self.stress_free_volume * (1.0 - 1e-9)
+        return state.volume < floor
 
     def solve(self, state: State, control: Control) -> tuple[State, bool]:
         """Solve ``control`` from ``state``; with history-dependent terms (friction) commit
@@ -172,12 +181,13 @@ class SnapThrough(UserWarning):
 
 def _leap(before: State, new: State, factor: float, floor: float) -> bool:
     """A volume change beyond ``floor`` of the volume and ``factor`` times the tangent's
-    prediction dV ≈ (dV/dp) dp, dV/dp = bᵀ Kₜ⁻¹ b at ``before``."""
+    prediction dV ≈ (dV/dp) dp, dV/dp = bᵀ Kₜ⁻¹ b at ``before``.  Without a tangent
+    (FIRE, or a singular one) nothing can be told: no leap."""
     dv = new.volume - before.volume
     slope = before.extra.get("dvolume_dpressure")
-    if abs(dv) <= floor * abs(before.volume):
+    if slope is None or not np.isfinite(slope) or abs(dv) <= floor * abs(before.volume):
         return False
-    return slope is None or not np.isfinite(slope) or abs(dv) > factor * abs(slope * (new.load - before.load))
+    return abs(dv) > factor * abs(slope * (new.load - before.load))
 
 
 def snap_through(stepper: "Stepper", before: State, new: State, factor: float = 10.0, floor: float = 0.05,
