@@ -114,7 +114,8 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys, monkeypatch, case
     args += {"bounds_exclude": ["--bounds", "tissue_c=5000:9000"], "bounds_bad": ["--bounds", "tissue_c=5000"],
              "enumerate_float": ["--enumerate", "aspect=1,2"], "noise": ["--noise", "-0.01"],
              "max_pressure": ["--set", "max_pressure=15000"], "rigid": ["--set", "tissue=rigid"],
-             "scan_one": ["--scan", "tissue_c=1000:5000:3"], "workers": ["--workers", "0"],
+             "scan_one": ["--scan", "tissue_c=1000:5000:3"],
+             "workers": ["--enumerate", "wrinkles=10,12", "--workers", "0"],
              "scheduler": ["--enumerate", "wrinkles=10,12", "--scheduler", "tcp://127.0.0.1:1"],
              "scheduler_file": ["--enumerate", "wrinkles=10,12", "--scheduler-file", str(tmp_path / "none.json")]
              }.get(case, [])
@@ -177,6 +178,29 @@ def test_a_fit_cut_off_by_max_runs_says_not_converged_and_keeps_its_best_point(t
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "not_converged"
     assert {"identified.json", "fit.png", "fitted_sensors.csv", "progress.log"} <= set(summary["run"]["files"])
+
+
+def test_max_runs_fit_without_scan_or_enumerate_takes_any_workers(tmp_path, data):
+    """A plain fit runs in this process: ``--workers 0`` was refused all the same."""
+    out = tmp_path / "fit"
+    assert main(["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
+                 "--set", "tissue_c=1000", "--out", str(out), "--no-progress", "--max-runs", "2", "--workers", "0"]
+                + SETS) == 1  # not converged in 2 runs: the fit ran
+    assert json.loads((out / "identified.json").read_text())["forward_runs"] == 2
+
+
+def test_max_runs_fit_past_the_time_estimate_with_allow_large(tmp_path, data, capsys, monkeypatch):
+    """The size check's refusal says "pass --allow-large", which identify did not take."""
+    monkeypatch.setattr("warpballoon.scene.MAX_ESTIMATED_SECONDS", 0.0)
+    out = tmp_path / "fit"
+    args = ["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
+            "--set", "tissue_c=1000", "--out", str(out), "--no-progress", "--max-runs", "2"] + SETS
+    capsys.readouterr()
+    assert main(args) == 2
+    (line,) = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert line.startswith("error: this run") and "pass --allow-large" in line and not out.exists()
+    assert main(args + ["--allow-large"]) == 1  # not converged in 2 runs: the fit ran
+    assert json.loads((out / "identified.json").read_text())["forward_runs"] == 2
 
 
 def test_enumeration_picks_the_wrinkle_count_and_the_scan_profiles_the_amplitude(tmp_path, data):

@@ -108,6 +108,45 @@ def test_a_sweep_on_a_worker_without_the_clients_disk_has_every_run_on_the_clien
     assert {p: p.stat().st_mtime_ns for p in out.glob("*/summary.json")} == stamps
 
 
+def test_a_sweeps_input_files_go_to_a_worker_without_the_clients_disk(private_worker, capsys, monkeypatch):
+    """bubble_inflation's pressure_table and flow_table name files on the client; the worker,
+    which cannot read them there, used to fail every run ("cannot be read").  Their contents
+    go with the task; each run keeps the paths as given (relative ones too) and the files'
+    SHA-256, and a table edited in place makes its runs again."""
+    import hashlib
+
+    sfile, work = private_worker
+    monkeypatch.chdir(work)
+    tables = work / "tables"
+    tables.mkdir()
+    for name, top in (("high.csv", 4000), ("low.csv", 2000)):
+        (tables / name).write_text(f"time_s,pressure_Pa\n0,0\n0.02,{top}\n")
+    (tables / "flow.csv").write_text("time_s,mass_flow_kg_s\n0,1e-3\n1,1e-3\n")
+    args = ["sweep", "bubble_inflation", "--grid", "pressure_table=tables/high.csv,tables/low.csv",
+            "--set", "control=both", "--set", "flow_table=tables/flow.csv", "--set", "duration=0.02",
+            "--set", "n_rings=4", "--set", "c10=115590", "--set", "vtu=false", "--scheduler-file", str(sfile),
+            "--out", "bubbles", "--no-progress"]
+    assert main(args) == 0, capsys.readouterr()
+    with open(work / "bubbles" / "sweep.csv") as fh:
+        rows = {r["pressure_table"]: r for r in csv.DictReader(fh)}
+    for path, top in (("tables/high.csv", 4000.0), ("tables/low.csv", 2000.0)):
+        assert rows[path]["status"] == "ok"
+        assert float(rows[path]["c10_115590_pressure_history.max_pressure_Pa"]) == pytest.approx(top)
+        summary = json.loads((work / "bubbles" / rows[path]["folder"] / "summary.json").read_text())
+        assert (summary["parameters"]["pressure_table"], summary["parameters"]["flow_table"]) == \
+            (path, "tables/flow.csv")
+        assert summary["input_files"] == {
+            key: {"path": f, "sha256": hashlib.sha256((work / f).read_bytes()).hexdigest()}
+            for key, f in (("pressure_table", path), ("flow_table", "tables/flow.csv"))}
+    capsys.readouterr()
+    (tables / "low.csv").write_text("time_s,pressure_Pa\n0,0\n0.02,3000\n")
+    assert main(args) == 0
+    assert "2 of 2 runs ok (1 already complete)" in capsys.readouterr().out
+    with open(work / "bubbles" / "sweep.csv") as fh:
+        rows = {r["pressure_table"]: r for r in csv.DictReader(fh)}
+    assert float(rows["tables/low.csv"]["c10_115590_pressure_history.max_pressure_Pa"]) == pytest.approx(3000.0)
+
+
 def test_an_enumeration_on_that_worker_writes_its_logs_on_the_client(private_worker, tmp_path):
     sfile, work = private_worker
     sets = [f"--set={k}={v}" for k, v in COARSE.items()]

@@ -285,3 +285,73 @@ def test_files_sent_back_from_outside_the_runs_folder_are_refused(tmp_path):
     with pytest.raises(ValueError, match="outside its run's folder"):
         write_run(tmp_path / "run", {"summary.json": json.dumps(summary).encode(), "../evil": b"x"})
     assert sorted(tmp_path.iterdir()) == []
+
+
+TRELOAR = ["material=ogden", "mu=630000,1200,-10000", "alpha=1.3,5.0,-2.0"]  # p(λ) maxima at 3296 and 1413 Pa
+
+
+def test_run_warnings_are_shown_on_the_client_with_the_run_name_and_counted(tmp_path, capfd):
+    """Past the pressure maximum the sphere snaps through and warns twice.  The warnings
+    used to reach only the worker's stderr, bare (a local cluster's workers share the
+    terminal): now the client shows each once, named by its run, and the table counts them."""
+    out = tmp_path / "sweep"
+    sets = TRELOAR + ["control=pressure", "n=6", "steps=10", "vtu=false"]
+    assert main(["sweep", "spherical_balloon", "--grid", "max_pressure=1000,4000", *sum((["--set", s] for s in sets),
+                 []), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    shown = [line for line in capfd.readouterr().err.splitlines() if "warning: " in line]
+    rows = {r["folder"]: r for r in _table(out / "sweep.csv")}
+    expected = []
+    for folder, r in rows.items():
+        summary = json.loads((out / folder / "summary.json").read_text())
+        assert (int(r["warnings"]), int(r["snap_throughs"])) == (len(summary["warnings"]),
+                                                                 len(summary["snap_through"]))
+        expected += [f"warning: {folder}: {w}" for w in summary["warnings"]]
+    assert (rows["max_pressure=4000.0"]["warnings"], rows["max_pressure=4000.0"]["snap_throughs"]) == ("2", "1")
+    assert rows["max_pressure=1000.0"]["snap_throughs"] == "0"
+    assert sorted(shown) == sorted(expected)
+
+
+def test_allow_large_reaches_the_clients_and_the_workers_size_checks(tmp_path, capsys, monkeypatch):
+    """The refusal of a run estimated past the time limit says "pass --allow-large", which
+    the sweep did not take.  With every run over the limit (and a worker in this process,
+    which sees that limit too), the flag lets the run pass both checks."""
+    from dask.distributed import LocalCluster
+
+    monkeypatch.setattr("warpballoon.scene.MAX_ESTIMATED_SECONDS", 0.0)
+    args = ["sweep", "spherical_balloon", "--grid", "steps=2", "--set", "n=2", "--set", "vtu=false", "--no-progress"]
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        args += ["--scheduler", cluster.scheduler_address]
+        assert main(args + ["--out", str(tmp_path / "refused")]) == 1
+        (row,) = _table(tmp_path / "refused" / "sweep.csv")
+        assert row["status"] == "failed" and "would take up to" in row["error"] and "--allow-large" in row["error"]
+        assert main(args + ["--out", str(tmp_path / "large"), "--allow-large"]) == 0
+    (row,) = _table(tmp_path / "large" / "sweep.csv")
+    assert row["status"] == "ok"
+    assert json.loads((tmp_path / "large" / "steps=2" / "summary.json").read_text())["status"] == "ok"
+
+
+def test_a_rerun_with_other_fixed_settings_is_refused_unless_overwrite(tmp_path, capsys):
+    """``--set steps=7`` into a sweep made with ``--set steps=5`` used to replace its runs
+    and mix both in sweep.csv.  It is refused, naming the difference, with nothing changed;
+    a default spelled out is no difference; ``--overwrite`` starts the sweep afresh."""
+    out = tmp_path / "sweep"
+
+    def args(*extra):
+        return ["sweep", "spherical_balloon", "--set", "vtu=false", "--out", str(out), "--workers", "1",
+                "--no-progress", *extra]
+
+    assert main(args("--grid", "n=2,3", "--set", "steps=5")) == 0
+    (out / "n=3" / "notes.txt").write_text("mine")
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    assert _refused(capsys, args("--grid", "n=2", "--set", "steps=7")) == \
+        f"error: --out {out} holds a sweep made with other fixed settings (steps 5 there, 7 here); choose another " \
+        f"folder, or pass --overwrite to replace that sweep (its runs are removed first)"
+    assert "(steps 5 there, 20 here)" in _refused(capsys, args("--grid", "n=2"))
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
+    assert main(args("--grid", "n=2", "--set", "steps=5", "--set", "radius=0.05")) == 0  # the default: resumed
+    assert "1 of 1 runs ok (1 already complete)" in capsys.readouterr().out
+    assert main(args("--grid", "n=2", "--set", "steps=7", "--overwrite")) == 0
+    assert [(r["folder"], r["status"]) for r in _table(out / "sweep.csv")] == [("n=2", "ok")]
+    assert json.loads((out / "n=2" / "summary.json").read_text())["parameters"]["steps"] == 7
+    assert len(_table(out / "n=2" / "observables.csv")) == 8
+    assert sorted(p.name for p in (out / "n=3").iterdir()) == ["notes.txt"]  # its run removed, the user's file kept

@@ -181,6 +181,10 @@ def main(argv=None) -> int:
     w.add_argument("--out", required=True)
     w.add_argument("--workers", type=int, default=2, help="local single-threaded worker processes")
     add_cluster_arguments(w)
+    w.add_argument("--overwrite", action="store_true",
+                   help="replace an earlier sweep in --out (its runs are removed first) instead of resuming it")
+    w.add_argument("--allow-large", action="store_true",
+                   help="run even when a run's estimated memory or time exceeds the limits")
     w.add_argument("--no-progress", action="store_true")
     w.add_argument("-v", "--verbose", **quiet)
     i = sub.add_parser("identify", help="fit scene parameters to measured sensor readings",
@@ -208,6 +212,8 @@ def main(argv=None) -> int:
     i.add_argument("--workers", type=int, default=2,
                    help="local single-threaded worker processes (--enumerate, --scan)")
     add_cluster_arguments(i)
+    i.add_argument("--allow-large", action="store_true",
+                   help="fit even when a forward run's estimated memory or time exceeds the limits")
     i.add_argument("--out", required=True)
     i.add_argument("--overwrite", action="store_true", help="replace an earlier run in --out")
     i.add_argument("--no-progress", action="store_true")
@@ -266,7 +272,7 @@ def _identify(a) -> int:
     try:
         record = identify(load_scene(a.scene), a.sensors, a.fit, a.set, a.out, a.bounds, a.enumerate, a.noise,
                           a.seed, a.workers, a.scheduler, a.overwrite, not a.no_progress, a.max_runs, a.scan,
-                          a.scheduler_file)
+                          a.scheduler_file, allow_large=a.allow_large)
     except BadInput:
         raise
     except Exception as exc:  # the run started: its folder says what happened
@@ -282,7 +288,7 @@ def _sweep(a) -> int:
 
     try:
         rows = sweep(a.scene, a.grid, a.out, a.set, a.workers, a.scheduler, not a.no_progress,
-                     scheduler_file=a.scheduler_file)
+                     scheduler_file=a.scheduler_file, allow_large=a.allow_large, overwrite=a.overwrite)
     except KeyboardInterrupt:
         print(f"interrupted: finished runs are kept in {a.out}; run the same command again to resume",
               file=sys.stderr)

@@ -320,19 +320,22 @@ def parse_enumerate(spec: str | None, scene, sets: list[str]) -> tuple[str, list
 def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: list[str] | None = None,
              enumerate_spec: str | None = None, noise: float = 0.0, seed: int = 0, workers: int = 2,
              scheduler: str | None = None, overwrite: bool = False, progress: bool = True,
-             max_nfev: int = 40, scan_spec: str | None = None, scheduler_file=None) -> dict:
+             max_nfev: int = 40, scan_spec: str | None = None, scheduler_file=None,
+             allow_large: bool = False) -> dict:
     """``warpballoon identify``: check everything, then fit (see the module notes) and write
     ``out/identified.json``, ``out/fit.png``, ``out/fitted_sensors.csv``, ``out/progress.log``
     and the scene's lumped estimates of the same data.  The scene's ``max_pressure`` is the
     last pressure of the sensors file (the contact penalty is set by it).  Raises BadInput
-    before any run for bad input.  A fit cut off by ``max_nfev`` forward runs still writes
-    its best point, with ``converged`` false and the status ``not_converged``."""
+    before any run for bad input (``allow_large`` lets a forward run past the size check).
+    A fit cut off by ``max_nfev`` forward runs still writes its best point, with
+    ``converged`` false and the status ``not_converged``."""
     from .io import list_files, versions, write_json, write_table
     from .scene import SUMMARY_FORMAT, check_parameters, open_folder, resolve, run_record
     from .sweep import cluster_address, dask_client
 
     names = parse_fit(fit_text, scene)
-    address = cluster_address(workers, scheduler, scheduler_file)
+    # only --scan and --enumerate use workers: a plain fit runs here, whatever --workers says
+    address = cluster_address(workers if scan_spec or enumerate_spec else None, scheduler, scheduler_file)
     disc = parse_enumerate(enumerate_spec, scene, sets)
     if not (math.isfinite(noise) and noise >= 0):
         raise BadInput(f"--noise must be a strain >= 0, got {noise}")
@@ -349,7 +352,7 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
     checked = []
     for v in candidates:  # every candidate's parameters are checked before any run
         extra = [] if v is None else [f"{disc[0]}={v}"]
-        p, _ = check_parameters(scene, sets + extra)
+        p, _ = check_parameters(scene, sets + extra, allow_large)
         try:
             scene.check_identification(p)
         except ValueError as exc:
