@@ -26,6 +26,10 @@ at ``duration`` or when the largest principal stretch passes ``burst_stretch``. 
 ``unstable`` when the pole is beyond the height of the ODE pressure maximum and the pressure
 exceeds the ODE pressure at that height by more than ``instability_margin`` (no equilibrium at
 the current load holds it: the bubble runs away).
+
+A setting that the chosen mode would ignore (``duration`` under ``control=volume``, ``steps``
+under a dynamic mode, ``max_pressure`` beside a ``pressure_table``, ...) is refused before
+anything is written (:func:`check_used`).
 """
 
 from __future__ import annotations
@@ -46,7 +50,7 @@ from warpballoon.loads import ControlVolumeGas
 from warpballoon.materials import MAX_OGDEN_TERMS, Material, make_material
 from warpballoon.plots import plot_curves, plot_panels, render_surface
 from warpballoon.reference import ClampedDisk
-from warpballoon.scene import Param, script_main
+from warpballoon.scene import Param, ignored, script_main
 from warpballoon.model import Control, State
 from warpballoon.setups import clamped_disk_model, dome_guess
 from warpballoon.solvers.dynamics import EnergyLedger, stable_time_step, verlet_init, verlet_step
@@ -93,6 +97,10 @@ PARAMETERS = [
 ]
 
 DYNAMIC = ("pressure_history", "flow", "both")
+QUASI_STATIC_ONLY = ("steps", "solver", "tol")
+DYNAMIC_ONLY = ("density", "damping", "duration", "dt_safety", "output_dt", "burst_stretch", "instability_margin")
+HISTORY_ONLY = ("rise_time", "pressure_table")
+FLOW_ONLY = ("mass_flow", "flow_table", "gas_temperature", "gamma", "gas_law", "ambient_pressure", "chamber_volume")
 
 
 def _values(p: dict, key: str) -> tuple:
@@ -121,6 +129,7 @@ def check(p: dict) -> None:
     if p["control"] not in ("volume", "pressure") + DYNAMIC:
         raise ValueError(f"control must be 'volume' or 'pressure', got {p['control']!r} (quasi-static; the "
                          "dynamic modes are 'pressure_history', 'flow' and 'both')")
+    check_used(p)
     if p["control"] in DYNAMIC:
         check_dynamic(p)
     if p["solver"] not in ("newton", "fire"):
@@ -165,6 +174,34 @@ def check(p: dict) -> None:
     cases(p)
 
 
+def check_used(p: dict) -> None:
+    """Refuse a setting (one that differs from its default) that the run would ignore: the
+    dynamic modes' under quasi-static control and conversely, the ramp's beside a
+    ``pressure_table``, ``mass_flow`` beside a ``flow_table``, ``gamma`` of an isothermal gas."""
+    control = p["control"]
+    setting = f"control={control}"
+    if control in DYNAMIC:
+        ignored(p, PARAMETERS, QUASI_STATIC_ONLY + ("max_volume",), setting, "control=volume or pressure")
+    else:
+        ignored(p, PARAMETERS, DYNAMIC_ONLY + HISTORY_ONLY + FLOW_ONLY, setting,
+                "control=pressure_history, flow or both")
+    if control == "volume":
+        ignored(p, PARAMETERS, ("max_pressure",), setting, "control=pressure, pressure_history or both")
+    if control == "pressure":
+        ignored(p, PARAMETERS, ("max_volume",), setting, "control=volume")
+    if control == "flow":
+        ignored(p, PARAMETERS, HISTORY_ONLY + ("max_pressure",), setting, "control=pressure_history or both")
+    if control == "pressure_history":
+        ignored(p, PARAMETERS, FLOW_ONLY, setting, "control=flow or both")
+    if control in ("pressure_history", "both") and p["pressure_table"]:
+        ignored(p, PARAMETERS, ("max_pressure", "rise_time"), f"pressure_table={p['pressure_table']}",
+                "an empty pressure_table (the ramp)")
+    if control in ("flow", "both") and p["flow_table"]:
+        ignored(p, PARAMETERS, ("mass_flow",), f"flow_table={p['flow_table']}", "an empty flow_table")
+    if control in ("flow", "both") and p["gas_law"] == "isothermal":
+        ignored(p, PARAMETERS, ("gamma",), "gas_law=isothermal", "gas_law=adiabatic")
+
+
 def size_estimate(p: dict) -> dict:
     """The quarter disk of ``n_rings`` rings (:func:`warpballoon.mesh.disk`), one inflation per case."""
     segments = [max(1, round(0.5 * math.pi * i)) for i in range(1, p["n_rings"] + 1)]
@@ -178,6 +215,21 @@ def size_estimate(p: dict) -> dict:
         steps = (p["duration"] / dt) * (2 if p["control"] == "both" else 1) / 500.0
     return {"nodes": nodes, "triangles": 2 * sum(segments) - segments[-1] + 1,
             "node_steps": nodes * steps * n_cases}
+
+
+def kernels(p: dict) -> list:
+    """The Warp kernels a run launches: :func:`warpballoon.kernels.preload` compiles their
+    modules before the run's clock starts.  FIRE's, Newton's fallback for a step it cannot
+    solve, are left to load when such a step comes."""
+    from warpballoon import loads, membrane, model
+    from warpballoon.solvers import dynamics, fire
+
+    used = [membrane.membrane_forces_kernel, loads.volume_kernel, loads.pressure_forces_kernel, model.project_kernel]
+    if p["control"] in DYNAMIC:
+        return used + [dynamics.half_kick_drift_kernel, dynamics.half_kick_kernel]
+    if p["solver"] == "fire":
+        return used + [fire.fire_reduce_kernel, fire.fire_update_kernel]
+    return used + [membrane.membrane_hessian_kernel, loads.volume_hessian_kernel]
 
 
 def _fmt(values) -> str:
@@ -636,7 +688,7 @@ def run_dynamic(p: dict, out: Path, progress: bool = True) -> dict:
     plot_panels(out / "pole_height_vs_time.png", panels, "time [s]", "pole height [m]",
                 "Pole height against time (cf. seed 002 Figs. 7-8)")
     plot_panels(out / "pressure_vs_pole_height.png",
-                [{"title": "", "curves": pv_curves,
+                [{"title": "", "curves": pv_curves, "legend_below": True,
                   "ylim": (0.0, 1.25 * max(max(c["y"]) for c in pv_curves))}],
                 "pole height [m]", "pressure [Pa]", "Dynamic runs (thin) over the quasi-static ODE curve (thick, pale)")
     unstable = {k: c["unstable"] for k, c in cases_.items() if c["unstable"] is not None}

@@ -3,7 +3,7 @@ history and under a control-volume gas source, on a coarse quarter disk."""
 
 import importlib
 import json
-import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -53,10 +53,10 @@ def test_slow_flow_follows_the_ode_curve_past_the_maximum(bubble, refs, tmp_path
     assert rows[-1]["pressure_Pa"] < c["max_pressure_Pa"] - 5.0
 
 
-@pytest.mark.parametrize("mode", ["pressure_history", "flow"])
-def test_energy_balance(bubble, tmp_path, mode):
-    res = simulate(bubble, tmp_path, 115590.0, control=mode, max_pressure=8000.0, rise_time=0.1, duration=0.2,
-                   damping=30.0, gas_law="adiabatic", mass_flow=3e-3)
+@pytest.mark.parametrize("mode, load", [("pressure_history", {"max_pressure": 8000.0, "rise_time": 0.1}),
+                                        ("flow", {"mass_flow": 3e-3})])
+def test_energy_balance(bubble, tmp_path, mode, load):
+    res = simulate(bubble, tmp_path, 115590.0, control=mode, duration=0.2, damping=30.0, **load)
     rows = res["rows"]
     w = rows[-1]["work_in_J"]
     assert w > 0.5
@@ -110,6 +110,100 @@ def test_scene_writes_both_modes_figures_and_the_unstable_record(bubble, tmp_pat
     for col in ("time_s", "pressure_Pa", "pole_height_m", "volume_m3", "gas_mass_kg", "kinetic_energy_J",
                 "strain_energy_J", "work_in_J"):
         assert col in header
+
+
+@pytest.mark.parametrize("sets, key, used_by", [
+    ({"duration": "2"}, "duration", "control=pressure_history, flow or both"),
+    ({"mass_flow": "1e-3"}, "mass_flow", "control=pressure_history, flow or both"),
+    ({"pressure_table": "p.csv"}, "pressure_table", "control=pressure_history, flow or both"),
+    ({"flow_table": "f.csv"}, "flow_table", "control=pressure_history, flow or both"),
+    ({"max_pressure": "9000"}, "max_pressure", "control=pressure, pressure_history or both"),
+    ({"control": "pressure", "max_volume": "2"}, "max_volume", "control=volume"),
+    ({"control": "pressure", "density": "900"}, "density", "control=pressure_history, flow or both"),
+    ({"control": "flow", "steps": "5"}, "steps", "control=volume or pressure"),
+    ({"control": "pressure_history", "solver": "fire"}, "solver", "control=volume or pressure"),
+    ({"control": "both", "tol": "1e-6"}, "tol", "control=volume or pressure"),
+    ({"control": "flow", "max_volume": "2"}, "max_volume", "control=volume or pressure"),
+    ({"control": "flow", "max_pressure": "9000"}, "max_pressure", "control=pressure_history or both"),
+    ({"control": "flow", "rise_time": "0.2"}, "rise_time", "control=pressure_history or both"),
+    ({"control": "pressure_history", "mass_flow": "1e-3"}, "mass_flow", "control=flow or both"),
+    ({"control": "pressure_history", "gas_law": "isothermal"}, "gas_law", "control=flow or both"),
+    ({"control": "pressure_history", "pressure_table": "TABLE", "max_pressure": "9000"}, "max_pressure",
+     "an empty pressure_table"),
+    ({"control": "both", "pressure_table": "TABLE", "rise_time": "0.2"}, "rise_time", "an empty pressure_table"),
+    ({"control": "flow", "flow_table": "TABLE", "mass_flow": "1e-3"}, "mass_flow", "an empty flow_table"),
+    ({"control": "flow", "gas_law": "isothermal", "gamma": "1.3"}, "gamma", "gas_law=adiabatic"),
+])
+def test_a_setting_the_run_would_ignore_is_refused_before_anything_is_written(bubble, tmp_path, sets, key,
+                                                                              used_by):
+    table = _table(tmp_path / "t.csv", "time_s,pressure_Pa,mass_flow_kg_s", [(0, 0, 1e-3), (1, 8000, 1e-3)])
+    sets = {k: table if v == "TABLE" else v for k, v in sets.items()}
+    out = tmp_path / "never"
+    with pytest.raises(ValueError) as e:
+        execute(bubble, sets, out, progress=False)
+    message = str(e.value)
+    assert message.startswith(f"{key} is used only with {used_by}") and "\n" not in message
+    assert not out.exists()
+
+
+def test_the_cli_refuses_an_ignored_setting_with_one_line_and_exit_2(tmp_path, capsys):
+    from warpballoon.cli import main
+
+    out = tmp_path / "never"
+    assert main(["run", "bubble_inflation", "--set", "duration=2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: duration is used only with") and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("sets", [
+    {"duration": "1.0", "max_pressure": "8000", "solver": "newton"},  # defaults, spelled out
+    {"control": "both", "max_pressure": "9000", "rise_time": "0.2", "mass_flow": "1e-3", "gamma": "1.3"},
+    {"control": "pressure", "max_pressure": "6000", "steps": "8"},
+])
+def test_settings_the_run_uses_and_defaults_pass(bubble, sets):
+    bubble.check(resolve(bubble.PARAMETERS, sets))
+
+
+def _covered(fig) -> list[str]:
+    """The curves (sampled densely along each segment, in pixels) that a legend of ``fig``
+    covers, and the legends that reach outside the figure."""
+    renderer = fig.canvas.get_renderer()
+    out = []
+    for ax in fig.axes:
+        legend = ax.get_legend()
+        if legend is None:
+            continue
+        box = legend.get_window_extent(renderer)
+        if not fig.bbox.contains(box.x0, box.y0) or not fig.bbox.contains(box.x1, box.y1):
+            out.append(f"legend of {ax.get_title()!r} reaches outside the figure")
+        for line in ax.get_lines():
+            xy = ax.transData.transform(np.column_stack(line.get_data()).astype(float))
+            xy = xy[np.all(np.isfinite(xy), axis=1)]
+            if len(xy) > 1:
+                s = np.linspace(0.0, 1.0, 25)[:, None, None]
+                xy = (xy[:-1] * (1 - s) + xy[1:] * s).reshape(-1, 2)
+            inside = (xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0) & (xy[:, 1] < box.y1)
+            if inside.any():
+                out.append(f"legend of {ax.get_title()!r} covers {line.get_label()!r}")
+    return out
+
+
+def test_the_dynamic_figures_legends_cover_no_curve(bubble, tmp_path, monkeypatch):
+    import matplotlib.figure
+
+    saved = {}
+    real = matplotlib.figure.Figure.savefig
+
+    def savefig(fig, path, *a, **k):
+        real(fig, path, *a, **k)
+        saved[Path(path).name] = _covered(fig)  # while the figure still has its canvas
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
+    execute(bubble, {"control": "both", "n_rings": 4, "duration": 0.3, "rise_time": 0.2, "max_pressure": 9000.0,
+                     "mass_flow": 6e-3, "vtu": False}, tmp_path / "run", progress=False)
+    for name in ("pressure_vs_pole_height.png", "pole_height_vs_time.png"):
+        assert saved[name] == [], name
 
 
 def _table(path, head, rows):

@@ -27,6 +27,9 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
+from .kernels import FORWARD_ONLY
+
+wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 
 PLANE, CYLINDER, LUMEN, MESH, LUMEN_RADIAL = 0, 1, 2, 3, 4

@@ -31,9 +31,11 @@ import numpy as np
 import warp as wp
 
 from .colliders import Collider, ColliderParams, signed_distance, signed_distance_hessian
+from .kernels import FORWARD_ONLY
 from .mesh import Mesh
 from .model import Term
 
+wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 
 FREE, STICK, SLIP = 0, 1, 2

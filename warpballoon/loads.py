@@ -18,9 +18,11 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from .kernels import FORWARD_ONLY
 from .mesh import Mesh
 from .model import Term, put_block
 
+wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 
 CLOSURES = {"closed": (1 / 3, 1 / 3, 1 / 3), "base_z": (0.0, 0.0, 1.0), "tube_z": (0.5, 0.5, 0.0)}
@@ -80,7 +82,7 @@ def area_jacobian(x0: wp.vec3d, x1: wp.vec3d, x2: wp.vec3d, a: int):
     return wp.skew(d) * f64(-0.5)
 
 
-@wp.kernel
+@wp.kernel(module="unique", module_options=FORWARD_ONLY)  # Newton's only: explicit and FIRE runs skip its compile
 def volume_hessian_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.vec3i), w: wp.vec3d,
                           hess: wp.array3d(dtype=wp.float64)):
     """Closed-form 9×9 Hessian of V_T = (W c)·N, W = diag(w), c the centroid and N the

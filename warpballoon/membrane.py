@@ -17,10 +17,12 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import warp as wp
 
+from .kernels import FORWARD_ONLY
 from .materials import MAX_OGDEN_TERMS, MOONEY_RIVLIN, NEO_HOOKEAN, Material
 from .mesh import Mesh, check_mesh
 from .model import Term
 
+wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 mat93d = wp.types.matrix(shape=(9, 3), dtype=wp.float64)
 
@@ -326,7 +328,7 @@ def triangle_tangent(x0: wp.vec3d, x1: wp.vec3d, x2: wp.vec3d, dinv: wp.mat22d, 
             hess[t, r, c] = ah * val
 
 
-@wp.kernel
+@wp.kernel(module="unique", module_options=FORWARD_ONLY)  # Newton's only: explicit and FIRE runs skip its compile
 def membrane_hessian_kernel(x: wp.array(dtype=wp.vec3d), tri: wp.array(dtype=wp.vec3i),
                             dinv: wp.array(dtype=wp.mat22d), ah: wp.array(dtype=wp.float64),
                             m: MaterialParams, hess: wp.array3d(dtype=wp.float64)):

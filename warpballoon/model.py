@@ -35,8 +35,10 @@ import numpy as np
 import scipy.sparse as sp
 import warp as wp
 
+from .kernels import FORWARD_ONLY
 from .mesh import Mesh
 
+wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 MAX_PLANS = 8  # reduced-Hessian scatter plans a Model keeps
 

@@ -106,10 +106,11 @@ def render_surface(path: Path, points: np.ndarray, triangles: np.ndarray, cell_v
 def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title: str = "", columns: int = 4) -> None:
     """Side-by-side panels sharing the axes' labels.
 
-    Each panel: {"title", "curves": [...], optional "hlines": [(y, label), ...]}; each curve:
-    x, y, label and optional color, linestyle, lw, alpha, marker and ``marker_at`` ((x, y) of a point
-    to mark with a cross, e.g. where a run was flagged unstable; None for none).  More than
-    ``columns`` panels wrap onto further rows.
+    Each panel: {"title", "curves": [...], optional "hlines": [(y, label), ...], "ylim" and
+    ``"legend_below": True`` (a legend of more entries than the axes can hold without covering
+    the curves goes under them)}; each curve: x, y, label and optional color, linestyle, lw,
+    alpha, marker and ``marker_at`` ((x, y) of a point to mark with a cross, e.g. where a run
+    was flagged unstable; None for none).  More than ``columns`` panels wrap onto further rows.
     """
     import matplotlib
 
@@ -118,7 +119,11 @@ def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title:
 
     n = max(1, len(panels))
     cols, rows = min(n, columns), -(-n // columns)
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.4 * rows), dpi=120, squeeze=False)
+    below = [_legend_entries(p) for p in panels if p.get("legend_below")]
+    # the axes keep their height; the figure grows by the legend's (0.15 in a line at 7 pt)
+    extra = 0.3 + 0.15 * max(below) if below else 0.0
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, (4.4 + extra) * rows), dpi=120, squeeze=False,
+                             layout="constrained" if below else None)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     for ax, panel in zip(axes.ravel(), panels):
@@ -141,12 +146,22 @@ def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title:
         if panel.get("ylim") is not None:
             ax.set_ylim(*panel["ylim"])
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        if panel.get("legend_below"):
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12))
+        else:
+            ax.legend(fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    if not below:  # constrained layout has placed everything already
+        fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def _legend_entries(panel: dict) -> int:
+    curves = panel.get("curves", [])
+    marks = [c for c in curves if c.get("marker_at") is not None and c["marker_at"][1] is not None]
+    return len(curves) + len(marks) + len(panel.get("hlines", []))
 
 
 def symmetry_images(angle: float) -> list[np.ndarray]:
@@ -170,6 +185,8 @@ def render_cross_sections(path: Path, sections: list[dict], angle: float, title:
     mid cross-section, m) with ``balloon_sigma1`` (Pa per segment), optionally ``wall``
     (a polyline (k, 2) of the lumen, m) and ``tissue`` (polygons (q, 4, 2), m) with
     ``tissue_sigma1`` (Pa per polygon).  Balloon and tissue have their own colour bars.
+    Every panel has the scale of the widest balloon, so the panels share their axes and
+    only the outer ones carry tick labels (each panel's own labels ran into its neighbour).
     """
     import matplotlib
 
@@ -183,11 +200,12 @@ def render_cross_sections(path: Path, sections: list[dict], angle: float, title:
     if has_tissue:
         t_vals = np.concatenate([s["tissue_sigma1"] for s in sections])
         t_lo, t_hi = float(np.percentile(t_vals, 1)), float(np.percentile(t_vals, 99))
-    fig, axes = plt.subplots(1, len(sections), figsize=(3.4 * len(sections), 3.9), dpi=120, squeeze=False)
+    fig, axes = plt.subplots(1, len(sections), figsize=(3.4 * len(sections), 3.9), dpi=120, squeeze=False,
+                             sharex=True, sharey=True, layout="constrained")
     axes = axes[0]
+    reach = 1.15e3 * max(float(np.max(np.abs(s["balloon"]))) for s in sections)
     lc = pc = None
     for ax, sec in zip(axes, sections):
-        reach = 1.15e3 * float(np.max(np.abs(sec["balloon"])))
         for m in images:
             if sec.get("tissue") is not None:
                 pc = PolyCollection(sec["tissue"] @ m.T * 1e3, cmap="magma", edgecolors="none")

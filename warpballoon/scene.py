@@ -37,7 +37,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from . import linalg
+from . import kernels, linalg
 from .io import list_files, remove_run_files, versions, write_json
 from .solvers.loadstep import SnapThrough
 
@@ -421,6 +421,7 @@ def execute(scene, sets, out, progress: bool = True, overwrite: bool = False, al
         if progress and estimate["time_s"] > 600:
             print(f"note: {estimate['nodes']:.3g} nodes, roughly {_fmt_time(estimate['time_s'])} "
                   f"and {_fmt_bytes(estimate['memory_bytes'])}", file=sys.stderr)
+    summary.update(kernels.preload(scene, params))  # compiled before the run's clock starts
     try:
         write_json(out / "summary.json", summary)
     except OSError as exc:

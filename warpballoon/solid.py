@@ -35,11 +35,13 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 import warp as wp
 
+from .kernels import FORWARD_ONLY
 from .materials import UrethraWall
 from .membrane import accumulate_kernel
 from .mesh import Mesh
 from .model import Term
 
+wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 mat42d = wp.types.matrix(shape=(4, 2), dtype=wp.float64)
 

@@ -11,10 +11,12 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from .kernels import FORWARD_ONLY
 from .materials import Material
 from .mesh import Mesh, check_mesh
 from .model import Term
 
+wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 
 

@@ -13,8 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from ..kernels import FORWARD_ONLY
 from ..model import Control, Model, State
 
+wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 
 

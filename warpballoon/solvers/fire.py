@@ -14,9 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from ..kernels import FORWARD_ONLY
 from ..model import Control, Model, State
 from .newton import force_scale
 
+wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 
 
