@@ -50,7 +50,7 @@ from warpballoon.loads import ControlVolumeGas
 from warpballoon.materials import MAX_OGDEN_TERMS, Material, make_material
 from warpballoon.plots import plot_curves, plot_panels, render_surface
 from warpballoon.reference import ClampedDisk
-from warpballoon.scene import Param, ignored, script_main
+from warpballoon.scene import Param, ignored, length, script_main
 from warpballoon.model import Control, State
 from warpballoon.setups import clamped_disk_model, dome_guess
 from warpballoon.solvers.dynamics import EnergyLedger, stable_time_step, verlet_init, verlet_step
@@ -123,6 +123,9 @@ def check(p: dict) -> None:
     for key in ("radius", "thickness", "max_volume", "max_pressure"):
         if _finite(key, p[key]) <= 0:
             raise ValueError(f"{key} must be positive, got {p[key]}")
+    length(p, "radius", "thickness")
+    if not p["thickness"] < p["radius"]:
+        raise ValueError(f"thickness {p['thickness']} m must be far below the radius {p['radius']} m (a membrane)")
     for key, low in (("steps", 1), ("n_rings", 2)):
         if isinstance(p[key], bool) or not isinstance(p[key], (int, np.integer)) or p[key] < low:
             raise ValueError(f"{key} must be an integer >= {low}, got {p[key]!r}")
@@ -332,6 +335,7 @@ def inflate(p: dict, material, csv_writer, out: Path, progress: bool, case: str)
     recorder.step(first, state)
     rows.append(first)
     state.x = dome_guess(model, guess_volume)
+    state.volume = model.volume(state.x)  # the start of the first step: the snap-through check compares with it
     bar = tqdm(total=len(loads), desc=f"{NAME} {case}", disable=not progress, leave=False)
 
     def on_step(k, st):

@@ -12,7 +12,7 @@ from warpballoon.materials import Ogden
 from warpballoon.reference import sphere_limit_point
 from warpballoon.scene import BadInput, check_parameters, execute
 from warpballoon.scenes import balloon_between_plates as plates
-from warpballoon.scenes import catheter_free_inflation, catheter_wrinkled_lumen, spherical_balloon
+from warpballoon.scenes import bubble_inflation, catheter_free_inflation, catheter_wrinkled_lumen, spherical_balloon
 from warpballoon.setups import sphere_model
 from warpballoon.solvers.loadstep import SnapThrough, continuation
 
@@ -77,6 +77,8 @@ def test_a_mesh_too_coarse_is_warned_with_its_measured_error(tmp_path):
     (catheter_wrinkled_lumen, ["render_at=20000"], r"render_at \[20000.0\] Pa lies beyond max_pressure"),
     (catheter_wrinkled_lumen, ["fine_step=1e-9"], "makes 2e\\+12 steps"),
     (catheter_wrinkled_lumen, ["tissue_set=sample1"], "tissue_set is used only with tissue=compliant"),
+    (bubble_inflation, ["radius=1e300"], r"radius = 1e\+300 m lies outside"),
+    (bubble_inflation, ["thickness=1e-12"], "thickness = 1e-12 m lies outside"),
     (spherical_balloon, ["max_stretch=1e308"], r"max_stretch must lie in \(1, 20\]"),
     (spherical_balloon, ["c10=-5e4"], "c10 must be positive for mooney_rivlin"),
     (plates, ["n=8", "max_displacement=0.2"], "must stay below the inflated radius"),
@@ -166,3 +168,4 @@ def test_reference_lengths_are_checked(tmp_path, capsys, args, match):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(match, err[0]), err
     assert not out.exists()
+

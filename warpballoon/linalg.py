@@ -28,7 +28,6 @@ import threading
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 
 class SingularMatrix(RuntimeError):
@@ -80,19 +79,20 @@ class PardisoSolver:
 
     def __init__(self):
         self._pattern = None  # first: close() runs from __del__ even when loading MKL fails
-        import pypardiso
-
         # MKL's OpenMP workers spin for 200 ms after each call by default, and take the
         # second core from the threaded membrane kernels that run between factorizations:
         # 10 ms (plates n = 160, contact phase: 6.2 s → 5.6 s; the same at n = 40).  It must
         # be set before MKL starts its threads; a value the user set is kept.
         os.environ.setdefault("KMP_BLOCKTIME", "10")
-        # pypardiso otherwise searches all of sys.prefix recursively for MKL (1 s or more);
-        # a virtual environment made with --system-site-packages has it under base_prefix
+        # pypardiso's import otherwise searches all of sys.prefix recursively for MKL (0.4 s
+        # and more, once per process), so the path is set before it; a virtual environment
+        # made with --system-site-packages has it under base_prefix
         found = [path for prefix in dict.fromkeys((sys.prefix, sys.base_prefix))
                  for path in sorted(glob.glob(os.path.join(prefix, "lib", "libmkl_rt*")), key=len)]
         if found:
             os.environ.setdefault("PYPARDISO_MKL_RT", found[0])
+        import pypardiso
+
         self._p = pypardiso.PyPardisoSolver(mtype=-2)
         # user-set parameters: METIS nested dissection, iterative refinement only after
         # perturbed pivots, pivot perturbation 1e-8, no scaling or matching, Bunch–Kaufman,
@@ -171,6 +171,8 @@ class SuperLUSolver:
         a = (upper + upper.T - sp.diags(upper.diagonal())).tocsc()
         self.analyses += 1
         try:
+            import scipy.sparse.linalg as spla  # the fallback's alone: 0.2 s of every start-up
+
             self._lu = spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
                                  options={"SymmetricMode": True})
         except RuntimeError:
