@@ -45,6 +45,7 @@ from scipy.optimize import brentq
 from tqdm import tqdm
 
 from warpballoon import observables as obs
+from warpballoon.kernels import inflation
 from warpballoon.io import ObservablesCSV, RunRecorder
 from warpballoon.loads import ControlVolumeGas
 from warpballoon.materials import MAX_OGDEN_TERMS, Material, make_material
@@ -222,17 +223,14 @@ def size_estimate(p: dict) -> dict:
 
 def kernels(p: dict) -> list:
     """The Warp kernels a run launches: :func:`warpballoon.kernels.preload` compiles their
-    modules before the run's clock starts.  FIRE's, Newton's fallback for a step it cannot
-    solve, are left to load when such a step comes."""
-    from warpballoon import loads, membrane, model
-    from warpballoon.solvers import dynamics, fire
-
-    used = [membrane.membrane_forces_kernel, loads.volume_kernel, loads.pressure_forces_kernel, model.project_kernel]
+    modules before the run's clock starts."""
     if p["control"] in DYNAMIC:
-        return used + [dynamics.half_kick_drift_kernel, dynamics.half_kick_kernel]
-    if p["solver"] == "fire":
-        return used + [fire.fire_reduce_kernel, fire.fire_update_kernel]
-    return used + [membrane.membrane_hessian_kernel, loads.volume_hessian_kernel]
+        from warpballoon import loads, membrane, model
+        from warpballoon.solvers import dynamics
+
+        return [membrane.membrane_forces_kernel, loads.volume_kernel, loads.pressure_forces_kernel,
+                model.project_kernel, dynamics.half_kick_drift_kernel, dynamics.half_kick_kernel]
+    return inflation(p["solver"])
 
 
 def _fmt(values) -> str:

@@ -16,6 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from warpballoon import observables as obs
+from warpballoon.kernels import inflation
 from warpballoon.io import ObservablesCSV, RunRecorder
 from warpballoon.materials import Ogden
 from warpballoon.plots import plot_curves, render_surface
@@ -53,6 +54,11 @@ def check(p: dict) -> None:
     at_least(p, "n_z", 1)
     at_least(p, "steps", 1)
     Ogden(p["mu"], p["alpha"])
+
+
+def kernels(p: dict) -> list:
+    """The Warp kernels a run launches, compiled before its clock starts."""
+    return inflation(p["solver"])
 
 
 def size_estimate(p: dict) -> dict:

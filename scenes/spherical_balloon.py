@@ -13,6 +13,7 @@ import numpy as np
 from tqdm import tqdm
 
 from warpballoon import observables as obs
+from warpballoon.kernels import inflation
 from warpballoon.io import ObservablesCSV, RunRecorder
 from warpballoon.materials import make_material
 from warpballoon.plots import plot_curves, render_surface
@@ -63,6 +64,11 @@ def check(p: dict) -> None:
     at_least(p, "steps", 1)
     check_material(p, PARAMETERS)
     material(p)
+
+
+def kernels(p: dict) -> list:
+    """The Warp kernels a run launches, compiled before its clock starts."""
+    return inflation(p["solver"])
 
 
 def size_estimate(p: dict) -> dict:

@@ -56,6 +56,22 @@ def _warp_modules() -> list:
     return kernels.modules_of(all_kernels().values())
 
 
+@pytest.mark.parametrize("scene, sets", [
+    ("spherical_balloon", {"n": 4, "steps": 2}),
+    ("spherical_balloon", {"n": 4, "steps": 2, "solver": "fire"}),
+    ("catheter_free_inflation", {"n_theta": 8, "n_z": 1, "steps": 2, "thicknesses": (1e-6,)}),
+], ids=lambda s: s if isinstance(s, str) else "_".join(map(str, s.values())))
+def test_the_inflation_scenes_name_exactly_the_modules_their_runs_load(tmp_path, scene, sets):
+    module = importlib.import_module(f"warpballoon.scenes.{scene}")
+    p = resolve(module.PARAMETERS, {"vtu": False, **sets})
+    module.check(p)
+    modules = _warp_modules()
+    for m in modules:
+        m.unload()
+    module.run(p, tmp_path, progress=False)
+    assert {m.name for m in modules if m.execs} == {m.name for m in kernels.modules_of(module.kernels(p))}
+
+
 @pytest.mark.parametrize("sets", [
     {"control": "volume"},
     {"control": "volume", "solver": "fire", "steps": 2},

@@ -46,3 +46,16 @@ def preload(scene, params: dict) -> dict:
     # modules from an empty cache on 2 cores: 5.1 s instead of 5.7 s); more find nothing to do
     wp.force_load(device=wp.get_device(), modules=modules_of(named(params)), max_workers=min(2, os.cpu_count() or 1))
     return {"kernel_compile_s": time.perf_counter() - t}
+
+
+def inflation(solver: str) -> list:
+    """The kernels of a pressurised membrane (no contact, no bending) solved quasi-statically
+    by ``solver``; FIRE's, Newton's fallback for a step it cannot solve, are left to load
+    when such a step comes."""
+    from . import loads, membrane, model
+    from .solvers import fire
+
+    used = [membrane.membrane_forces_kernel, loads.volume_kernel, loads.pressure_forces_kernel, model.project_kernel]
+    if solver == "fire":
+        return used + [fire.fire_reduce_kernel, fire.fire_update_kernel]
+    return used + [membrane.membrane_hessian_kernel, loads.volume_hessian_kernel]
