@@ -333,7 +333,6 @@ def inflate(p: dict, material, csv_writer, out: Path, progress: bool, case: str)
     recorder.step(first, state)
     rows.append(first)
     state.x = dome_guess(model, guess_volume)
-    state.volume = model.volume(state.x)  # the start of the first step: the snap-through check compares with it
     bar = tqdm(total=len(loads), desc=f"{NAME} {case}", disable=not progress, leave=False)
 
     def on_step(k, st):

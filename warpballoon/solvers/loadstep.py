@@ -61,10 +61,7 @@ class Stepper:
         self.fire_fallbacks = 0
         self.fire_failures = 0
         self.soft_starts = 0
-        # a free membrane (no contact term: none answers node_gaps) inflated from its
-        # stress-free shape never holds a positive pressure below that shape's volume
-        free = model.pressure is not None and not any(hasattr(t, "node_gaps") for t in model.terms)
-        self.stress_free_volume = model.volume(model.mesh.vertices) if free else None
+        self.stress_free_volume = None  # see _inverted; set by continuation
 
     def record(self) -> dict:
         """The run's totals so far (see :func:`continuation`)."""
@@ -270,6 +267,12 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
     tol = tol if tol is not None else (1e-8 if solver == "newton" else 1e-4)
     stepper = Stepper(model, solver, tol, relax_iter if control != "displacement" else 0,
                       linear_solver, max_lag, lag_tol, max_iter)
+    # a free membrane (no contact term: none answers node_gaps) inflated from its stress-free
+    # shape never holds a positive pressure below that shape's volume; a pre-stretched or
+    # pre-inflated start (which a lower pressure may deflate) has no such floor
+    free = model.pressure is not None and not any(hasattr(t, "node_gaps") for t in model.terms)
+    if free and np.array_equal(state.x, model.mesh.vertices):
+        stepper.stress_free_volume = model.volume(state.x)
     totals = {"predictor_discarded": 0, "cutbacks": 0, "snap_through": []}
     try:
         with linalg.single_threaded_blas():
