@@ -74,6 +74,7 @@ from tqdm import tqdm
 from warpballoon import observables as obs
 from warpballoon.colliders import Plane
 from warpballoon.contact import SLIP, STICK, ContactTerm
+from warpballoon.kernels import inflation
 from warpballoon.io import ObservablesCSV, RunRecorder, write_table
 from warpballoon.loads import GasLaw
 from warpballoon.materials import make_material
@@ -224,6 +225,15 @@ def constant_pressure_message(p: dict, info: dict) -> str:
             f"This is the physics, not the solver: max_displacement = {1e3 * p['max_displacement']:.2f} mm needs a "
             f"sealed gas — use gas=isothermal or gas=adiabatic — or max_displacement <= "
             f"{1e3 * info['reach_m']:.2f} mm.")
+
+
+def kernels(p: dict) -> list:
+    """The Warp kernels a run launches (Newton, the plate contact, bending if asked for),
+    compiled before its clock starts."""
+    from warpballoon import bending, colliders, contact
+
+    extra = [bending.bending_forces_kernel] if p["bending"] else []
+    return inflation("newton") + [contact.contact_forces_kernel, colliders.query_kernel] + extra
 
 
 def size_estimate(p: dict) -> dict:

@@ -60,8 +60,10 @@ def _warp_modules() -> list:
     ("spherical_balloon", {"n": 4, "steps": 2}),
     ("spherical_balloon", {"n": 4, "steps": 2, "solver": "fire"}),
     ("catheter_free_inflation", {"n_theta": 8, "n_z": 1, "steps": 2, "thicknesses": (1e-6,)}),
+    ("balloon_between_plates", {"n": 8, "steps": 2, "reference": False}),
+    ("balloon_between_plates", {"n": 8, "steps": 2, "reference": False, "friction": (0.3,), "bending": True}),
 ], ids=lambda s: s if isinstance(s, str) else "_".join(map(str, s.values())))
-def test_the_inflation_scenes_name_exactly_the_modules_their_runs_load(tmp_path, scene, sets):
+def test_the_quasi_static_scenes_name_exactly_the_modules_their_runs_load(tmp_path, scene, sets):
     module = importlib.import_module(f"warpballoon.scenes.{scene}")
     p = resolve(module.PARAMETERS, {"vtu": False, **sets})
     module.check(p)
