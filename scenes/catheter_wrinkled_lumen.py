@@ -103,6 +103,7 @@ from functools import lru_cache
 from warpballoon import solid, vessel
 from warpballoon.colliders import WrinkledLumen
 from warpballoon.contact import ContactTerm, WallLaw
+from warpballoon.kernels import inflation
 from warpballoon.io import ObservablesCSV, RunRecorder, VTUSeries, write_table
 from warpballoon.materials import HGOLayer, Ogden, UrethraWall
 from warpballoon.model import Model
@@ -235,6 +236,17 @@ def check(p: dict) -> None:
         if not p["distance"] < 0.5 * tip:
             raise ValueError(f"distance {p['distance']} m leaves no room for the balloon: the pre-stretched lumen's "
                              f"innermost point is at {tip:.4g} m from the axis")
+
+
+def kernels(p: dict) -> list:
+    """The Warp kernels a run launches, compiled before its clock starts: the balloon's,
+    and the lumen collider's contact or the tissue solid's (its FIRE rescue, for a contact
+    node chattering between two lumen segments, loads when such a step comes)."""
+    from warpballoon import colliders, contact
+
+    if p["tissue"] == "continuum":
+        return inflation("newton") + [solid.tissue_kernel]
+    return inflation("newton") + [contact.contact_forces_kernel, colliders.query_kernel]
 
 
 def size_estimate(p: dict) -> dict:

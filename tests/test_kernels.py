@@ -62,6 +62,9 @@ def _warp_modules() -> list:
     ("catheter_free_inflation", {"n_theta": 8, "n_z": 1, "steps": 2, "thicknesses": (1e-6,)}),
     ("balloon_between_plates", {"n": 8, "steps": 2, "reference": False}),
     ("balloon_between_plates", {"n": 8, "steps": 2, "reference": False, "friction": (0.3,), "bending": True}),
+    ("catheter_wrinkled_lumen", {"n_theta": 16, "max_pressure": 2000.0, "fine_step": 200.0, "render_at": ()}),
+    ("catheter_wrinkled_lumen", {"n_theta": 16, "max_pressure": 2000.0, "fine_step": 200.0, "render_at": (),
+                                 "tissue": "compliant"}),
 ], ids=lambda s: s if isinstance(s, str) else "_".join(map(str, s.values())))
 def test_the_quasi_static_scenes_name_exactly_the_modules_their_runs_load(tmp_path, scene, sets):
     module = importlib.import_module(f"warpballoon.scenes.{scene}")
@@ -111,3 +114,19 @@ def test_the_modules_are_loaded_before_the_run_starts_and_the_load_is_recorded(t
     assert at_start == []  # nothing left to compile inside the run's clock
     saved = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert isinstance(saved["kernel_compile_s"], float) and saved["kernel_compile_s"] == s["kernel_compile_s"]
+
+
+def test_the_continuum_catheter_loads_what_it_names(tmp_path):
+    """The continuum tissue names its kernels; only FIRE's rescue (for a contact node
+    chattering between two lumen segments) may load beyond them, inside the clock."""
+    module = importlib.import_module("warpballoon.scenes.catheter_wrinkled_lumen")
+    p = resolve(module.PARAMETERS, {"n_theta": 16, "max_pressure": 2000.0, "fine_step": 200.0, "render_at": (),
+                                    "tissue": "continuum", "vtu": False})
+    module.check(p)
+    modules = _warp_modules()
+    for m in modules:
+        m.unload()
+    module.run(p, tmp_path, progress=False)
+    named = {m.name for m in kernels.modules_of(module.kernels(p))}
+    loaded = {m.name for m in modules if m.execs}
+    assert named <= loaded and loaded - named <= {"warpballoon.solvers.fire"}, (named, loaded)
