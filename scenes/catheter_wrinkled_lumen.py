@@ -111,7 +111,7 @@ from warpballoon.plots import plot_curves, render_cross_sections
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.reference.hgo import URETHRA_WALLS, bilayer_tube_pressure, ring_pressure
 from warpballoon.papers import cite
-from warpballoon.scene import Param, ignored, length, script_main
+from warpballoon.scene import Param, default_of, ignored, length, script_main
 from warpballoon.sensing import StrainSensors, contact_measures, lumped_estimates, nodal_gaps
 from warpballoon.setups import tube_mesh, tube_model
 from warpballoon.solvers.loadstep import StepFailed, continuation
@@ -228,7 +228,7 @@ def check(p: dict) -> None:
     if not p["fine_until"] >= 0 or any(not v >= 0 for v in p["render_at"]):
         raise ValueError(f"fine_until and render_at must be >= 0 Pa, got {p['fine_until']} and {p['render_at']}")
     beyond = [v for v in p["render_at"] if v > p["max_pressure"]]
-    if beyond and p["render_at"] != next(q.default for q in PARAMETERS if q.name == "render_at"):
+    if beyond and p["render_at"] != default_of(PARAMETERS, "render_at"):
         raise ValueError(f"render_at {beyond} Pa lies beyond max_pressure = {p['max_pressure']} Pa: never reached")
     Ogden(p["mu"], p["alpha"])
     if p["tissue"] == "continuum":  # last: it solves the pre-stretch (cached for the run)

@@ -193,7 +193,8 @@ def one_of(p: dict, key: str, choices) -> None:
 MATERIAL_KEYS = {"neo_hookean": ("c10",), "mooney_rivlin": ("c10", "c01"), "ogden": ("mu", "alpha")}
 
 
-def _default(parameters: list[Param], key: str):
+def default_of(parameters: list[Param], key: str):
+    """The default of parameter ``key``."""
     return next(q.default for q in parameters if q.name == key)
 
 
@@ -201,7 +202,7 @@ def ignored(p: dict, parameters: list[Param], keys, setting: str, used_by: str) 
     """Refuse a value of any of ``keys`` other than its default: ``setting`` (e.g.
     ``control=volume``) ignores them, they are ``used_by`` (e.g. ``control=pressure``)."""
     for key in keys:
-        if key in p and p[key] != _default(parameters, key):
+        if key in p and p[key] != default_of(parameters, key):
             raise BadInput(f"{key} is used only with {used_by}; {setting} would ignore it "
                            f"(leave {key} out, or set {used_by})")
 
@@ -212,7 +213,7 @@ def check_material(p: dict, parameters: list[Param]) -> None:
     one_of(p, "material", [m for m in MATERIAL_KEYS if all(k in p for k in MATERIAL_KEYS[m])])
     used = MATERIAL_KEYS[p["material"]]
     for key in ("c10", "c01", "mu", "alpha"):
-        if key in p and key not in used and p[key] != _default(parameters, key):
+        if key in p and key not in used and p[key] != default_of(parameters, key):
             users = [m for m, keys in MATERIAL_KEYS.items() if key in keys]
             raise BadInput(f"{key} is a constant of {' and '.join(users)} only; material={p['material']} "
                            f"would ignore it (set material={users[0]} or leave {key} out)")
