@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from warpballoon.cli import load_scene
+from warpballoon.scenes import load_scene
 from warpballoon.scene import execute
 from warpballoon.sweep import sweep
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warpballoon.cli import load_scene
+from warpballoon.scenes import load_scene
 from warpballoon.scene import execute
 
 QUANTITIES = ("max_baf", "max_ccf", "max_tissue_principal_stress_Pa", "max_tissue_mean_principal_stress_Pa")

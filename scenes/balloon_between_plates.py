@@ -74,7 +74,6 @@ from tqdm import tqdm
 from warpballoon import observables as obs
 from warpballoon.colliders import Plane
 from warpballoon.contact import SLIP, STICK, ContactTerm
-from warpballoon.kernels import inflation
 from warpballoon.io import ObservablesCSV, RunRecorder, write_table
 from warpballoon.loads import GasLaw
 from warpballoon.materials import make_material
@@ -83,7 +82,7 @@ from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import PlatesProblem, StickSlipPlates, sphere_pressure
 from warpballoon.papers import cite
 from warpballoon.scene import Param, caution, check_accuracy, length, script_main
-from warpballoon.setups import sphere_model
+from warpballoon.setups import inflation, sphere_model
 from warpballoon.solvers.loadstep import StepFailed, continuation
 
 NAME = "balloon_between_plates"

@@ -45,7 +45,6 @@ from scipy.optimize import brentq
 from tqdm import tqdm
 
 from warpballoon import observables as obs
-from warpballoon.kernels import inflation
 from warpballoon.io import ObservablesCSV, RunRecorder
 from warpballoon.loads import ControlVolumeGas
 from warpballoon.materials import MAX_OGDEN_TERMS, Material, make_material
@@ -53,7 +52,7 @@ from warpballoon.plots import plot_curves, plot_panels, render_surface
 from warpballoon.reference import ClampedDisk
 from warpballoon.scene import Param, ignored, length, script_main
 from warpballoon.model import Control, State
-from warpballoon.setups import clamped_disk_model, dome_guess
+from warpballoon.setups import clamped_disk_model, dome_guess, inflation
 from warpballoon.solvers.dynamics import EnergyLedger, stable_time_step, verlet_init, verlet_step
 from warpballoon.solvers.loadstep import continuation
 

@@ -16,14 +16,13 @@ import numpy as np
 from tqdm import tqdm
 
 from warpballoon import observables as obs
-from warpballoon.kernels import inflation
 from warpballoon.io import ObservablesCSV, RunRecorder
 from warpballoon.materials import Ogden
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.papers import cite
 from warpballoon.scene import Param, at_least, check_accuracy, length, positive, script_main
-from warpballoon.setups import tube_model
+from warpballoon.setups import inflation, tube_model
 from warpballoon.solvers.loadstep import continuation
 
 NAME = "catheter_free_inflation"

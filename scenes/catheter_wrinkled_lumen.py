@@ -103,7 +103,6 @@ from functools import lru_cache
 from warpballoon import solid, vessel
 from warpballoon.colliders import WrinkledLumen
 from warpballoon.contact import ContactTerm, WallLaw
-from warpballoon.kernels import inflation
 from warpballoon.io import ObservablesCSV, RunRecorder, VTUSeries, write_table
 from warpballoon.materials import HGOLayer, Ogden, UrethraWall
 from warpballoon.model import Model
@@ -113,7 +112,7 @@ from warpballoon.reference.hgo import URETHRA_WALLS, bilayer_tube_pressure, ring
 from warpballoon.papers import cite
 from warpballoon.scene import Param, default_of, ignored, length, script_main
 from warpballoon.sensing import StrainSensors, contact_measures, lumped_estimates, nodal_gaps
-from warpballoon.setups import tube_mesh, tube_model
+from warpballoon.setups import inflation, tube_mesh, tube_model
 from warpballoon.solvers.loadstep import StepFailed, continuation
 
 NAME = "catheter_wrinkled_lumen"

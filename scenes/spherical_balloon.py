@@ -13,14 +13,13 @@ import numpy as np
 from tqdm import tqdm
 
 from warpballoon import observables as obs
-from warpballoon.kernels import inflation
 from warpballoon.io import ObservablesCSV, RunRecorder
 from warpballoon.materials import make_material
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import sphere_limit_point, sphere_pressure
 from warpballoon.scene import (Param, at_least, caution, check_accuracy, check_material, ignored, length, one_of,
                                positive, script_main)
-from warpballoon.setups import sphere_model
+from warpballoon.setups import inflation, sphere_model
 from warpballoon.solvers.loadstep import continuation
 
 NAME = "spherical_balloon"

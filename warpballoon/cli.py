@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import importlib
+import os
 import sys
 from pathlib import Path
 from types import SimpleNamespace
@@ -15,14 +15,6 @@ from . import scene as _scene
 from .io import write_table
 from .scene import (EXIT_CODES, BadInput, Param, add_run_arguments, at_least, check_material, describe, length,
                     one_of, positive, resolve, run_reporting)
-
-
-def load_scene(name: str):
-    from . import scenes
-
-    if name not in scenes.SCENES:
-        raise ValueError(f"unknown scene {name!r}; available: {', '.join(scenes.SCENES)}")
-    return importlib.import_module(f"warpballoon.scenes.{name}")
 
 
 _MATERIAL = [Param("material", "neo_hookean", "-", "neo_hookean, mooney_rivlin or ogden"),
@@ -158,6 +150,7 @@ def add_cluster_arguments(ap: argparse.ArgumentParser) -> None:
 
 def main(argv=None) -> int:
     from . import scenes
+    from .scenes import load_scene
 
     quiet = dict(action="store_true", default=argparse.SUPPRESS,
                  help="show Warp's and VTK's start-up messages and warnings")
@@ -169,13 +162,13 @@ def main(argv=None) -> int:
     s = sub.add_parser("list", help="list scenes and their parameters")
     s.add_argument("-v", "--verbose", **quiet)
     r = sub.add_parser("run", help="run a scene", description="Run a scene into a folder.",
-                       epilog="scenes: " + ", ".join(scenes.SCENES) + "\n" + EXIT_CODES,
+                       epilog="scenes: " + ", ".join(scenes.names()) + "\n" + EXIT_CODES,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    r.add_argument("scene", metavar="SCENE", help="one of: " + ", ".join(scenes.SCENES)
+    r.add_argument("scene", metavar="SCENE", help="one of: " + ", ".join(scenes.names())
                    + " (`warpballoon list` shows their parameters)")
     add_run_arguments(r, None)
     w = sub.add_parser("sweep", help="run a scene over the product of parameter grids on Dask")
-    w.add_argument("scene", metavar="SCENE", help="one of: " + ", ".join(scenes.SCENES))
+    w.add_argument("scene", metavar="SCENE", help="one of: " + ", ".join(scenes.names()))
     w.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...", required=True)
     w.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="fixed for every run")
     w.add_argument("--out", required=True)
@@ -191,7 +184,7 @@ def main(argv=None) -> int:
                        description="Fit continuous scene parameters to a sensors.csv (Gauss-Newton / Levenberg-"
                                    "Marquardt with exact path gradients), optionally enumerating a discrete one.",
                        epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    i.add_argument("scene", metavar="SCENE", help="one of: " + ", ".join(scenes.SCENES))
+    i.add_argument("scene", metavar="SCENE", help="one of: " + ", ".join(scenes.names()))
     i.add_argument("--sensors", required=True, metavar="FILE", help="sensors.csv as the scene writes it")
     i.add_argument("--fit", required=True, metavar="NAME1,NAME2,...", help="continuous parameters to fit; "
                    "their starting values are the scene's (or --set NAME=VALUE)")
@@ -231,7 +224,7 @@ def main(argv=None) -> int:
     _scene.VERBOSE = a.verbose
     try:
         if a.command == "list":
-            for name in scenes.SCENES:
+            for name in scenes.names():
                 print(describe(load_scene(name)) + "\n")
             print("references (warpballoon reference CASE --set ... --out FILE.csv):\n\n" + describe_references())
             return 0
@@ -261,6 +254,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `warpballoon list | head`: the reader has gone, nothing to report
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 def _identify(a) -> int:

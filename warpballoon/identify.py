@@ -34,6 +34,7 @@ from typing import Callable
 
 import numpy as np
 
+from .protocol import identifies
 from .scene import BadInput
 
 
@@ -118,9 +119,9 @@ def add_noise(meas: Measurement, sigma: float, seed: int) -> Measurement:
 def parse_fit(text: str, scene) -> list[str]:
     """The ``--fit`` names, each a continuous parameter of ``scene`` (BadInput otherwise)."""
     names = [n.strip() for n in text.split(",") if n.strip()]
-    allowed = getattr(scene, "FIT_PARAMETERS", None)
-    if allowed is None:
+    if not identifies(scene):
         raise BadInput(f"scene {scene.NAME} does not support identification (it has no sensor sensitivities)")
+    allowed = scene.FIT_PARAMETERS
     if not names:
         raise BadInput(f"--fit names no parameter; choose from {', '.join(allowed)}")
     unknown = [n for n in names if n not in allowed]
@@ -254,7 +255,7 @@ def _candidate(scene_name: str, p: dict, meas: Measurement, names: list[str], st
     """One candidate's fit, on a Dask worker: its result (a candidate whose fit fails as
     {"error": ...}) with its progress lines under ``log``, for the client to write (the
     worker's disk need not be the client's)."""
-    from .cli import load_scene
+    from .scenes import load_scene
     from .scene import quiet_start
 
     quiet_start(False)

@@ -12,10 +12,10 @@ kernels, which only Newton needs, are each a module of their own (``module="uniq
 an explicit run compiles its kernels in about 3.6 s instead of 6 s, at the price of about
 0.4 s for a Newton run, which compiles the membrane's material functions twice.
 
-A scene may name the kernels a run launches with ``kernels(params)``: :func:`preload`,
-called by :func:`warpballoon.scene.execute` before the run's clock starts, compiles (or
-loads from the kernel cache) their modules, so the times a run reports are the
-simulation's alone.
+A scene may name the kernels a run launches with ``kernels(params)`` (a pressurised
+membrane's: :func:`warpballoon.setups.inflation`): :func:`preload`, called by
+:func:`warpballoon.scene.execute` before the run's clock starts, compiles (or loads from
+the kernel cache) their modules, so the times a run reports are the simulation's alone.
 """
 
 from __future__ import annotations
@@ -47,15 +47,3 @@ def preload(scene, params: dict) -> dict:
     wp.force_load(device=wp.get_device(), modules=modules_of(named(params)), max_workers=min(2, os.cpu_count() or 1))
     return {"kernel_compile_s": time.perf_counter() - t}
 
-
-def inflation(solver: str) -> list:
-    """The kernels of a pressurised membrane (no contact, no bending) solved quasi-statically
-    by ``solver``; FIRE's, Newton's fallback for a step it cannot solve, are left to load
-    when such a step comes."""
-    from . import loads, membrane, model
-    from .solvers import fire
-
-    used = [membrane.membrane_forces_kernel, loads.volume_kernel, loads.pressure_forces_kernel, model.project_kernel]
-    if solver == "fire":
-        return used + [fire.fire_reduce_kernel, fire.fire_update_kernel]
-    return used + [membrane.membrane_hessian_kernel, loads.volume_hessian_kernel]

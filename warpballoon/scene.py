@@ -1,9 +1,8 @@
 """Scene plumbing: parameters with units, ``--set key=value`` parsing, and a guarded run.
 
-A scene is a module with ``NAME``, ``DESCRIPTION``, ``PARAMETERS`` (a list of
-:class:`Param`), optionally ``check(params)`` (raises ValueError) and
-``size_estimate(params) -> {"nodes": ..., "triangles": ..., "node_steps": ...}``, and
-``run(params, out, progress) -> dict``.  :func:`execute`, in this order:
+A scene follows :class:`warpballoon.protocol.Scene` (``NAME``, ``DESCRIPTION``,
+``PARAMETERS``, a list of :class:`Param`, ``check`` and ``run``, and optional hooks such as
+``size_estimate``).  :func:`execute`, in this order:
 
 1. checks every parameter (type, finite, the scene's ranges and combinations, a known
    ``solver``) and the size of the mesh against the free memory — nothing is created or
@@ -395,14 +394,12 @@ def check_parameters(scene, sets, allow_large: bool = False) -> tuple[dict, dict
     """Every check that needs no folder: returns (parameters, size estimate)."""
     params = resolve(scene.PARAMETERS, sets)
     common_checks(params)
-    check = getattr(scene, "check", None)
-    if check is not None:
-        try:
-            check(params)
-        except BadInput:
-            raise
-        except ValueError as exc:
-            raise BadInput(str(exc)) from exc
+    try:
+        scene.check(params)
+    except BadInput:
+        raise
+    except ValueError as exc:
+        raise BadInput(str(exc)) from exc
     return params, check_size(scene, params, allow_large)
 
 

@@ -13,10 +13,11 @@ import numpy as np
 
 from . import mesh as meshes
 from .bending import BendingTerm
-from .loads import PressureTerm
+from .loads import PressureTerm, pressure_forces_kernel, volume_hessian_kernel, volume_kernel
 from .materials import Material
-from .membrane import MembraneTerm
-from .model import Body, BoundaryConditions, Model
+from .membrane import MembraneTerm, membrane_forces_kernel, membrane_hessian_kernel
+from .model import Body, BoundaryConditions, Model, project_kernel
+from .solvers.fire import fire_reduce_kernel, fire_update_kernel
 from .springs import SpringTerm
 
 
@@ -121,13 +122,6 @@ def symmetry_planes(m) -> dict:
     return out
 
 
-def stretched_start(model: Model, axial_stretch: float) -> np.ndarray:
-    """Positions of a tube model stretched axially by λz (radius kept)."""
-    x = model.mesh.vertices.copy()
-    x[:, 2] *= axial_stretch
-    return x
-
-
 def dome_guess(model: Model, volume: float) -> np.ndarray:
     """Paraboloid z = h (1 − r²/a²) with the given volume over a flat clamped disk.
 
@@ -140,3 +134,13 @@ def dome_guess(model: Model, volume: float) -> np.ndarray:
     share = 0.25 if "symmetry_x" in model.mesh.node_sets else 1.0  # quarter disk or full
     x[:, 2] = 2.0 * volume / (np.pi * a2 * share) * (1.0 - r2 / a2)
     return x
+
+
+def inflation(solver: str) -> list:
+    """The kernels of a pressurised membrane (no contact, no bending) solved quasi-statically
+    by ``solver``; FIRE's, Newton's fallback for a step it cannot solve, are left to load
+    when such a step comes."""
+    used = [membrane_forces_kernel, volume_kernel, pressure_forces_kernel, project_kernel]
+    if solver == "fire":
+        return used + [fire_reduce_kernel, fire_update_kernel]
+    return used + [membrane_hessian_kernel, volume_hessian_kernel]

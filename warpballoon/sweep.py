@@ -153,7 +153,7 @@ def run_point(scene_name: str, sets: list[str], inputs: dict | None = None, allo
     :func:`read_inputs`) are written beside the run's folder, and the run reads them there."""
     import tempfile
 
-    from .cli import load_scene
+    from .scenes import load_scene
     from .scene import execute
 
     inputs = inputs or {}
@@ -403,7 +403,7 @@ def sweep(scene_name: str, grid_specs: list[str], out, sets: list[str] | None = 
     refused (BadInput) before anything is written or a cluster is started.  ``allow_large``
     goes to every run's size check (the client's and the worker's); ``overwrite`` replaces
     an earlier sweep in ``out`` instead of resuming it."""
-    from .cli import load_scene
+    from .scenes import load_scene
 
     scene = load_scene(scene_name)
     address = cluster_address(workers, scheduler, scheduler_file)
