@@ -74,7 +74,7 @@ from tqdm import tqdm
 from warpballoon import observables as obs
 from warpballoon.colliders import Plane
 from warpballoon.contact import SLIP, STICK, ContactTerm
-from warpballoon.io import ObservablesCSV, RunRecorder, write_table
+from warpballoon.io import Recorder, write_table
 from warpballoon.loads import GasLaw
 from warpballoon.materials import make_material
 from warpballoon.model import Control, Model
@@ -442,8 +442,6 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
     gas = None if p["gas"] == "constant" else AmbientGas(p["gas"], p["gamma"], p["ambient_pressure"]).charge(
         p_s, st.volume)
     invariant0 = gas.invariant(p_s, st.volume) if gas else p_s
-    csv_writer = ObservablesCSV(out / "observables.csv")
-    rec = RunRecorder(csv_writer, model, out / "vtu" if p["vtu"] else None)
     rows, profiles, anchors = [], {}, {}
     profile_at = profile_displacements(p)
 
@@ -479,7 +477,7 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
                         (("front_radius",) if label == "stick_slip" else ()):
                     unit = {"plate_force": "N", "pressure": "Pa"}.get(key, "m")
                     row[f"{label}_{key}_{unit}"] = ref[key] if ref else None
-        rec.step(row, s, {"contact_status": hist.status.astype(float), "contact_force_N": f,
+        rec.write(row, s, {"contact_status": hist.status.astype(float), "contact_force_N": f,
                           "contact_traction_Pa": traction})
         rows.append(row)
         for dp in profile_at:
@@ -491,11 +489,11 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
                         profiles[dp][f"{label}_{key}"] = np.interp(profiles[dp]["alpha_rad"], rp["alpha"],
                                                                    rp[ref_key])
                 write_table(out / f"profile_{100 * dp:.2f}cm.csv", profiles[dp])
-        bar.update(1)
 
     loads = schedule(p)
     t0 = time.perf_counter()
-    bar = tqdm(total=len(loads) + 1, desc=f"{NAME} mu={mu:g}", disable=not progress, leave=False)
+    rec = Recorder(out / "observables.csv", model, vtu=out / "vtu" if p["vtu"] else None, total=len(loads) + 1,
+                   desc=f"{NAME} mu={mu:g}", progress=progress)
     try:
         on_step(0, st)
         try:
@@ -507,8 +505,7 @@ def run_one(p: dict, mu: float, out: Path, refs: References | None, progress: bo
                 raise
             raise ValueError(f"{exc}. {constant_pressure_message(p, info)}") from exc
     finally:
-        bar.close()
-        csv_writer.close()
+        rec.close()
     wall = time.perf_counter() - t0
     lam = obs.stretches(model, final)[:, 0]
     render_surface(out / "final_shape.png", final.x, mesh.triangles, lam, "stretch_1", mirror=(True, True, True),

@@ -45,7 +45,7 @@ from scipy.optimize import brentq
 from tqdm import tqdm
 
 from warpballoon import observables as obs
-from warpballoon.io import ObservablesCSV, RunRecorder
+from warpballoon.io import ObservablesCSV, Recorder
 from warpballoon.loads import ControlVolumeGas
 from warpballoon.materials import MAX_OGDEN_TERMS, Material, make_material
 from warpballoon.plots import plot_curves, plot_panels, render_surface
@@ -310,7 +310,6 @@ def inflate(p: dict, material, csv_writer, out: Path, progress: bool, case: str)
         material = (make_material("mooney_rivlin", c10=float(material), c01=float(p["c01"]))
                     if p["material"] == "mooney_rivlin" else make_material("neo_hookean", c10=float(material)))
     model = clamped_disk_model(p["radius"], p["thickness"], material, p["n_rings"])
-    recorder = RunRecorder(csv_writer, model, out / case if p["vtu"] else None)
     v_hemi = 2.0 / 3.0 * np.pi * p["radius"] ** 3 / 4.0  # quarter model
     if p["control"] == "volume":
         loads = np.linspace(0, p["max_volume"] * v_hemi, p["steps"] + 1)[1:]
@@ -319,32 +318,21 @@ def inflate(p: dict, material, csv_writer, out: Path, progress: bool, case: str)
         loads = np.linspace(0, p["max_pressure"], p["steps"] + 1)[1:]
         guess_volume = 0.02 * v_hemi
     state = model.initial_state()
-    rows = []
 
-    def row_of(k, st):
+    def measure(k, st):
         return {"case": case, "step": k, "pressure_Pa": st.pressure, "volume_m3": 4.0 * st.volume,
                 "pole_height_m": obs.pole_height(model, st),
                 "stretch": float(np.max(obs.stretches(model, st)[:, 0])),
                 "max_principal_strain": obs.max_principal_strain(model, st),
                 "iterations": st.iterations, "residual": st.residual}
 
-    first = row_of(0, state)
-    recorder.step(first, state)
-    rows.append(first)
-    state.x = dome_guess(model, guess_volume)
-    bar = tqdm(total=len(loads), desc=f"{NAME} {case}", disable=not progress, leave=False)
-
-    def on_step(k, st):
-        row = row_of(k + 1, st)
-        recorder.step(row, st)
-        rows.append(row)
-        bar.update(1)
-
-    try:
+    with Recorder(csv_writer, model, measure, out / case if p["vtu"] else None, len(loads) + 1, f"{NAME} {case}",
+                  progress) as rec:
+        rec.record(state)
+        state.x = dome_guess(model, guess_volume)
         final = continuation(model, state, p["control"], loads, solver=p["solver"],
-                             tol=p["tol"] or None, on_step=on_step)[-1]
-    finally:
-        bar.close()
+                             tol=p["tol"] or None, on_step=rec)[-1]
+    rows = rec.rows
     return model, final, rows
 
 
@@ -498,7 +486,7 @@ def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | Non
     dt = float(p["output_dt"]) / every
     step_info["dt_s"] = dt
     n_steps = int(math.ceil(float(p["duration"]) / dt - 1e-9))
-    recorder = RunRecorder(csv_writer, model, out / case if (p["vtu"] and out is not None) else None)
+    recorder = Recorder(csv_writer, model, vtu=out / case if (p["vtu"] and out is not None) else None, progress=False)
     pole = model.mesh.node_sets["pole"][0]
     state = model.initial_state()
     gas = p_of_t = None
@@ -538,7 +526,7 @@ def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | Non
                     "stretch": lam1}
 
     st, row = row_of(0, s.x.numpy(), vel0, vol0, p0)
-    recorder.step(row, st)
+    recorder.write(row, st)
     rows.append(row)
     t_wall = time.perf_counter()
     bar = tqdm(total=n_steps, desc=f"{NAME} {case} {mode}", disable=not progress, leave=False, mininterval=0.5)
@@ -569,7 +557,7 @@ def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | Non
                 burst = float(np.max(obs.stretches(model, State(x=x, v=vel1))[:, 0])) > float(p["burst_stretch"])
             if k % every == 0 or k == n_steps or burst:
                 st, row = row_of(k, x, vel1, vol1, p1)
-                recorder.step(row, st)
+                recorder.write(row, st)
                 rows.append(row)
                 bar.update(every)
                 if row["stretch"] > float(p["burst_stretch"]):
@@ -577,6 +565,7 @@ def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | Non
                     break
     finally:
         bar.close()
+        recorder.close()
         if recorder.vtu is not None:
             _retime_series(recorder.vtu, [r["time_s"] for r in rows])
     t_wall = time.perf_counter() - t_wall

@@ -13,10 +13,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from warpballoon import observables as obs
-from warpballoon.io import ObservablesCSV, RunRecorder
+from warpballoon.io import ObservablesCSV, Recorder
 from warpballoon.materials import Ogden
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
@@ -77,29 +76,23 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         for h in p["thicknesses"]:
             case = f"h_{h * 1e6:g}um"
             model = tube_model(p["radius"], h, mat, p["length"], p["n_theta"], p["n_z"])
-            rec = RunRecorder(csv_writer, model, out / case if p["vtu"] else None)
-            rows = []
-            bar = tqdm(total=len(loads) + 1, desc=f"{NAME} {case}", disable=not progress, leave=False)
 
-            def on_step(k, st):
+            def measure(k, st):
                 lam = obs.mean_radial_position(model, st) / p["radius"]
                 p_ref = float(cylinder_pressure(mat, p["radius"], h, lam))
-                row = {"case": case, "thickness_m": h, "step": k, "pressure_Pa": st.pressure,
-                       "volume_m3": 4.0 * st.volume, "stretch": lam,
-                       "equator_radius_m": lam * p["radius"], "max_principal_strain": obs.max_principal_strain(model, st),
-                       "reference_pressure_Pa": p_ref, "pressure_error": st.pressure / p_ref - 1.0 if k else None,
-                       "iterations": st.iterations, "residual": st.residual}
-                rec.step(row, st)
-                rows.append(row)
-                bar.update(1)
+                return {"case": case, "thickness_m": h, "step": k, "pressure_Pa": st.pressure,
+                        "volume_m3": 4.0 * st.volume, "stretch": lam,
+                        "equator_radius_m": lam * p["radius"], "max_principal_strain": obs.max_principal_strain(model, st),
+                        "reference_pressure_Pa": p_ref, "pressure_error": st.pressure / p_ref - 1.0 if k else None,
+                        "iterations": st.iterations, "residual": st.residual}
 
-            state = model.initial_state()
-            on_step(0, state)
-            try:
+            with Recorder(csv_writer, model, measure, out / case if p["vtu"] else None, len(loads) + 1,
+                          f"{NAME} {case}", progress) as rec:
+                state = model.initial_state()
+                rec.record(state)
                 final = continuation(model, state, "pressure", loads, solver=p["solver"], tol=p["tol"] or None,
-                                     on_step=lambda k, st: on_step(k + 1, st))[-1]
-            finally:
-                bar.close()
+                                     on_step=rec)[-1]
+            rows = rec.rows
             strain = np.array([r["max_principal_strain"] for r in rows])
             pres = np.array([r["pressure_Pa"] for r in rows])
             at_limit = float(np.interp(p["strain_limit"], strain, pres)) if strain[-1] >= p["strain_limit"] else None

@@ -103,7 +103,7 @@ from functools import lru_cache
 from warpballoon import solid, vessel
 from warpballoon.colliders import WrinkledLumen
 from warpballoon.contact import ContactTerm, WallLaw
-from warpballoon.io import ObservablesCSV, RunRecorder, VTUSeries, write_table
+from warpballoon.io import ObservablesCSV, Recorder, VTUSeries, write_table
 from warpballoon.materials import HGOLayer, Ogden, UrethraWall
 from warpballoon.model import Model
 from warpballoon.plots import plot_curves, render_cross_sections
@@ -399,27 +399,18 @@ def true_wall_modulus(p: dict, law: WallLaw | None):
 def run_free(p: dict, mat, free: Model, loads: np.ndarray, out: Path, progress: bool) -> list[dict]:
     """Free inflation on the same schedule, against the cylinder reference."""
     r0, ring = balloon_radius(p), free.mesh.node_sets["end_0"]
-    rows = []
-    writer = ObservablesCSV(out / "free_inflation.csv")
-    bar = tqdm(total=len(loads), desc=f"{NAME} free", disable=not progress, leave=False)
 
-    def on_step(k, s):
-        perimeter = QUARTER * obs.cross_section_perimeter(s.x, ring)
+    def measure(k, s):
         lam = obs.mean_radial_position(free, s) / r0
         ref = float(cylinder_pressure(mat, r0, p["thickness"], lam))
-        row = {"pressure_Pa": s.pressure, "perimeter_m": perimeter, "hoop_stretch": lam,
-               "reference_pressure_Pa": ref, "pressure_error": s.pressure / ref - 1.0,
-               "iterations": s.iterations}
-        writer.write(row)
-        rows.append(row)
-        bar.update(1)
+        return {"pressure_Pa": s.pressure, "perimeter_m": QUARTER * obs.cross_section_perimeter(s.x, ring),
+                "hoop_stretch": lam, "reference_pressure_Pa": ref, "pressure_error": s.pressure / ref - 1.0,
+                "iterations": s.iterations}
 
-    try:
-        continuation(free, start_guess(free, mat, p, loads[0]), "pressure", loads, on_step=on_step)
-    finally:
-        bar.close()
-        writer.close()
-    return rows
+    with Recorder(out / "free_inflation.csv", free, measure, total=len(loads), desc=f"{NAME} free",
+                  progress=progress) as rec:
+        continuation(free, start_guess(free, mat, p, loads[0]), "pressure", loads, on_step=rec)
+    return rec.rows
 
 
 def tissue_measures(model: Model, x: np.ndarray, x_pre: np.ndarray, n_copies: float, st: dict) -> dict:
@@ -456,14 +447,13 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
     t0 = time.perf_counter()
     free_rows = run_free(p, mat, free, loads, out, progress) if p["free_inflation"] else []
     t_free = time.perf_counter() - t0
-    writer = ObservablesCSV(out / "observables.csv")
-    rec = RunRecorder(writer, model, out / "vtu" if p["vtu"] else None)
+    rec = Recorder(out / "observables.csv", model, vtu=out / "vtu" if p["vtu"] else None, total=len(loads) + 1,
+                   desc=f"{NAME} lumen", progress=progress)
     tissue_vtu = VTUSeries(out / "vtu_tissue", lumen.quads, "quad") if p["vtu"] and continuum else None
     rows, sections = [], {}
     render_at = sorted(p["render_at"])
     sensors = _sensors(p, model)
     sensor_writer = ObservablesCSV(out / "sensors.csv")
-    bar = tqdm(total=len(loads) + 1, desc=f"{NAME} lumen", disable=not progress, leave=False)
 
     def on_step(k, s):
         gap = nodal_gaps(model, contact, s.x)
@@ -474,7 +464,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
                "predictor_discarded": s.extra.get("predictor_discarded", 0)}
         reading = sensors.read(s.x, gap < 0.0)
         sensor_writer.write({"step": k, "pressure_Pa": s.pressure, **reading})
-        rec.step(row, s)
+        rec.write(row, s)
         rows.append({**row, **reading})
         if tissue_vtu is not None:
             xt = s.x[model.body("tissue").nodes]
@@ -485,7 +475,6 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
             if pr not in sections and s.pressure >= pr - 1e-9:
                 sections[pr] = (s.pressure, s.x.copy(), obs.cauchy_stresses(model, s)[:, 0],
                                 tissue["sigma1"] if continuum else None)
-        bar.update(1)
 
     t1 = time.perf_counter()
     solver_record = {}
@@ -497,8 +486,7 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
                      max_iter=CONTINUUM_NEWTON_ITER if continuum else 60, on_step=lambda k, s: on_step(k + 1, s),
                      record=solver_record, tol=vessel.TISSUE_TOL if continuum else None)
     finally:
-        bar.close()
-        writer.close()
+        rec.close()
         sensor_writer.close()
     t_lumen = time.perf_counter() - t1
     direct, direct_error = [], None

@@ -10,10 +10,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
-
 from warpballoon import observables as obs
-from warpballoon.io import ObservablesCSV, RunRecorder
+from warpballoon.io import Recorder
 from warpballoon.materials import make_material
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import sphere_limit_point, sphere_pressure
@@ -89,32 +87,24 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         loads = v0 * np.linspace(1.0, p["max_stretch"], p["steps"] + 1)[1:] ** 3
     else:
         loads = np.linspace(0.0, p["max_pressure"], p["steps"] + 1)[1:]
-    csv_writer = ObservablesCSV(out / "observables.csv")
-    rec = RunRecorder(csv_writer, model, out if p["vtu"] else None)
-    rows = []
 
-    def on_step(k, st):
+    def measure(k, st):
         lam = (st.volume / v0) ** (1.0 / 3.0)
         p_ref = float(sphere_pressure(mat, p["radius"], p["thickness"], lam))
-        row = {"step": k, "pressure_Pa": st.pressure, "volume_m3": 8.0 * st.volume,
-               "stretch": lam, "equator_radius_m": obs.equator_radius(model, st),
-               "pole_height_m": obs.pole_height(model, st),
-               "max_principal_strain": obs.max_principal_strain(model, st),
-               "reference_pressure_Pa": p_ref, "pressure_error": st.pressure / p_ref - 1.0 if k else None,
-               "iterations": st.iterations, "residual": st.residual}
-        rec.step(row, st)
-        rows.append(row)
-        bar.update(1)
+        return {"step": k, "pressure_Pa": st.pressure, "volume_m3": 8.0 * st.volume,
+                "stretch": lam, "equator_radius_m": obs.equator_radius(model, st),
+                "pole_height_m": obs.pole_height(model, st),
+                "max_principal_strain": obs.max_principal_strain(model, st),
+                "reference_pressure_Pa": p_ref, "pressure_error": st.pressure / p_ref - 1.0 if k else None,
+                "iterations": st.iterations, "residual": st.residual}
 
     t0 = time.perf_counter()
-    bar = tqdm(total=len(loads) + 1, desc=NAME, disable=not progress, leave=False)
-    try:
-        on_step(0, state)
+    with Recorder(out / "observables.csv", model, measure, out if p["vtu"] else None, len(loads) + 1, NAME,
+                  progress) as rec:
+        rec.record(state)
         final = continuation(model, state, p["control"], loads, solver=p["solver"], tol=p["tol"] or None,
-                             on_step=lambda k, st: on_step(k + 1, st))[-1]
-    finally:
-        bar.close()
-        csv_writer.close()
+                             on_step=rec)[-1]
+    rows = rec.rows
     wall = time.perf_counter() - t0
     lam_ref = np.linspace(1.0, max(r["stretch"] for r in rows), 300)
     plot_curves(out / "pressure_vs_stretch.png", "stretch λ = r/R", "pressure [Pa]", [

@@ -1,6 +1,6 @@
 """Writers: per-step CSV (flushed row by row), VTU time series for ParaView, JSON summary.
 
-Nothing upstream imports this module.  A writer never deletes what is already in its
+A writer never deletes what is already in its
 folder: a run that fails half-way leaves every step it finished on disk.  Only
 :func:`remove_run_files` deletes, and only an earlier run's files inside its folder (what
 ``warpballoon run --overwrite`` replaces).
@@ -113,29 +113,68 @@ def write_table(path: Path, columns: dict) -> None:
             w.writerow([_cell(float(v)) for v in row])
 
 
-class RunRecorder:
-    """Per step: a row in ``observables.csv`` and a VTU frame of the membrane (the model's
-    first body) with stretch, thickness, stress."""
+class Recorder:
+    """A run's record, step by step: a row of ``observables.csv`` (or another table) per
+    step, with ``vtu`` a VTU frame of the membrane (the model's first body: stretch,
+    thickness, Cauchy stress), and a progress bar.
 
-    def __init__(self, csv_writer: ObservablesCSV, model, vtu_folder: Path | None = None):
-        self.csv, self.model = csv_writer, model
+    ``measure(k, state)`` gives the row of step ``k`` (0 for the first recorded state), or
+    ``(row, point_data)`` with extra nodal fields for the frame.  :meth:`record` records a
+    state; the recorder itself is a ``continuation`` ``on_step`` (it numbers the steps
+    itself); :meth:`write` records a row its caller measured.  ``table`` is a path, or an :class:`ObservablesCSV` that several recorders
+    share (the cases of one run); a recorder closes only what it opened.  Used as a
+    context manager, it closes its table and bar also when the run fails: every step
+    recorded is on disk."""
+
+    def __init__(self, table, model, measure=None, vtu: Path | None = None, total: int | None = None, desc: str = "",
+                 progress: bool = True):
+        from tqdm import tqdm
+
+        self.own_table = not isinstance(table, ObservablesCSV)
+        self.csv = ObservablesCSV(table) if self.own_table else table
+        self.model, self.measure = model, measure
         self.body = model.body()
-        self.vtu = VTUSeries(vtu_folder, self.body.mesh.triangles) if vtu_folder is not None else None
+        self.vtu = VTUSeries(vtu, self.body.mesh.triangles) if vtu is not None else None
+        self.bar = tqdm(total=total, desc=desc, disable=not progress, leave=False)
+        self.rows: list[dict] = []
 
-    def step(self, row: dict, state, point_data: dict | None = None) -> None:
-        """Write ``row`` and, with a VTU folder, the frame plus any extra nodal fields."""
-        from . import observables as obs
+    def record(self, state) -> dict:
+        out = self.measure(len(self.rows), state)
+        row, point_data = out if isinstance(out, tuple) else (out, None)
+        return self.write(row, state, point_data)
 
+    def write(self, row: dict, state, point_data: dict | None = None) -> dict:
         self.csv.write(row)
         if self.vtu is not None:
-            lam = obs.stretches(self.model, state)
-            sig = obs.cauchy_stresses(self.model, state)
-            x = state.x[self.body.nodes]
-            self.vtu.write(float(row.get("step", len(self.vtu.entries))), x,
-                           {"displacement_m": x - self.body.mesh.vertices, **(point_data or {})},
-                           {"stretch_1": lam[:, 0], "stretch_2": lam[:, 1],
-                            "thickness_m": obs.thickness(self.model, state),
-                            "cauchy_stress_1_Pa": sig[:, 0], "cauchy_stress_2_Pa": sig[:, 1]})
+            self._frame(row, state, point_data)
+        self.rows.append(row)
+        self.bar.update(1)
+        return row
+
+    def __call__(self, _k, state) -> None:
+        self.record(state)
+
+    def _frame(self, row, state, point_data) -> None:
+        from . import observables as obs
+
+        lam = obs.stretches(self.model, state)
+        sig = obs.cauchy_stresses(self.model, state)
+        x = state.x[self.body.nodes]
+        self.vtu.write(float(row.get("step", len(self.vtu.entries))), x,
+                       {"displacement_m": x - self.body.mesh.vertices, **(point_data or {})},
+                       {"stretch_1": lam[:, 0], "stretch_2": lam[:, 1], "thickness_m": obs.thickness(self.model, state),
+                        "cauchy_stress_1_Pa": sig[:, 0], "cauchy_stress_2_Pa": sig[:, 1]})
+
+    def close(self) -> None:
+        self.bar.close()
+        if self.own_table:
+            self.csv.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def list_files(folder: Path) -> list[str]:
