@@ -34,22 +34,20 @@ anything is written (:func:`check_used`).
 
 from __future__ import annotations
 
-import csv as _csv
 import math
 import time
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.optimize import brentq
 from tqdm import tqdm
 
 from warpballoon import observables as obs
-from warpballoon.io import ObservablesCSV, Recorder
+from warpballoon.io import ObservablesCSV, Recorder, read_time_series
 from warpballoon.loads import ControlVolumeGas
 from warpballoon.materials import MAX_OGDEN_TERMS, Material, make_material
 from warpballoon.plots import plot_curves, plot_panels, render_surface
-from warpballoon.reference import ClampedDisk
+from warpballoon.reference.clamped_disk import DiskCurve
+from warpballoon.studies.seed002 import compare_dynamic, compare_quasi_static, dynamic_report, quasi_static_report
 from warpballoon.scene import Param, ignored, length, script_main
 from warpballoon.model import Control, State
 from warpballoon.setups import clamped_disk_model, dome_guess, inflation
@@ -255,53 +253,9 @@ def cases(p: dict) -> list[tuple[str, str, Material]]:
     return out
 
 
-class ReferenceCurve:
-    """The ODE reference on a grid of pole stretches, splined for look-ups.
-
-    ``top`` is the pressure maximum (a :class:`DiskSolution`), None for a material whose
-    pressure keeps rising up to pole stretch 4.5 (the end of the grid).
-    """
-
-    def __init__(self, material, radius, thickness, n: int = 36, progress: bool = False, desc: str = "reference"):
-        disk = ClampedDisk(material, radius, thickness)
-        try:
-            self.top = disk.pressure_maximum(max_pole_stretch=4.5)
-        except ValueError:
-            self.top = None
-        if self.top is not None:
-            lam = np.concatenate([1.0 + np.geomspace(1e-3, self.top.pole_stretch - 1.0, n // 2)[:-1],
-                                  np.linspace(self.top.pole_stretch, 4.5, n // 2)])
-        else:
-            lam = 1.0 + np.geomspace(1e-3, 3.5, n)
-        with tqdm(total=len(lam), desc=desc, disable=not progress, leave=False) as bar:
-            sols = disk.curve(lam, callback=lambda: bar.update(1))
-        self.lam = lam
-        self.p = np.array([s.pressure for s in sols])
-        self.h = np.array([s.pole_height for s in sols])
-        self.v = np.array([s.volume for s in sols])
-        self._p, self._h = CubicSpline(lam, self.p), CubicSpline(lam, self.h)
-
-    @property
-    def max_pressure(self) -> float | None:
-        return None if self.top is None else self.top.pressure
-
-    def dense(self, n: int = 400) -> tuple[np.ndarray, np.ndarray]:
-        """(pole height, pressure) on a fine grid for plotting."""
-        lam = np.linspace(self.lam[0], self.lam[-1], n)
-        return self._h(lam), self._p(lam)
-
-    def height_at_pressure(self, p: float) -> float:
-        """Pole height on the rising branch at pressure p (p below the maximum)."""
-        hi = self.top.pole_stretch if self.top is not None else self.lam[-1]
-        lam = brentq(lambda s: self._p(s) - p, 1.0, hi)
-        return float(self._h(lam))
-
-    def pressure_at_height(self, h: float) -> float | None:
-        """Pressure at pole height h, None beyond the tabulated curve."""
-        if not self.h[0] <= h <= self.h[-1]:
-            return None
-        lam = brentq(lambda s: self._h(s) - h, 1.0, self.lam[-1])
-        return float(self._p(lam))
+def reference_curve(material, p: dict, progress: bool, case: str) -> DiskCurve:
+    with tqdm(total=36, desc=f"{NAME} {case} reference", disable=not progress, leave=False) as bar:
+        return DiskCurve(material, p["radius"], p["thickness"], callback=lambda: bar.update(1))
 
 
 def inflate(p: dict, material, csv_writer, out: Path, progress: bool, case: str):
@@ -336,76 +290,16 @@ def inflate(p: dict, material, csv_writer, out: Path, progress: bool, case: str)
     return model, final, rows
 
 
-def compare(rows: list[dict], ref: ReferenceCurve) -> dict:
-    """Simulation against the reference: pressure maximum, pole height at the same pressure on the
-    rising branch (below 0.95 of the reference maximum), pressure at the same pole height."""
-    p = np.array([r["pressure_Pa"] for r in rows])
-    h = np.array([r["pole_height_m"] for r in rows])
-    k = int(np.argmax(p))
-    p_top = ref.max_pressure
-    rising = [i for i in range(1, k + 1) if p_top is None or p[i] <= 0.95 * p_top]
-    h_err = [abs(h[i] / ref.height_at_pressure(p[i]) - 1.0) for i in rising]
-    p_ref = [ref.pressure_at_height(v) for v in h[1:]]
-    p_err = [abs(a / b - 1.0) for a, b in zip(p[1:], p_ref) if b is not None]
-    return {"reference_max_pressure_Pa": p_top,
-            "reference_pole_height_at_max_m": None if ref.top is None else ref.top.pole_height,
-            "max_pressure_Pa": float(p[k]),
-            "max_pressure_error": None if p_top is None else float(p[k] / p_top - 1.0),
-            "pole_height_max_error_below_095pmax": float(max(h_err)) if h_err else None,
-            "points_below_095pmax": len(rising),
-            "pressure_max_error_at_same_pole_height": float(max(p_err)) if p_err else None,
-            "passed_maximum": bool(k < len(p) - 1)}
-
-
-def _report_line(case: str, c: dict, t_sim: float) -> str:
-    if c["reference_max_pressure_Pa"] is None:
-        head = f"{case}: no reference pressure maximum below pole stretch 4.5; largest p {c['max_pressure_Pa']:.1f} Pa"
-    else:
-        head = (f"{case}: p_max {c['max_pressure_Pa']:.1f} Pa (reference {c['reference_max_pressure_Pa']:.1f} Pa, "
-                f"error {100 * c['max_pressure_error']:+.2f} %)")
-    return (head + f", pole height error below 0.95 p_max {100 * (c['pole_height_max_error_below_095pmax'] or 0):.2f} %"
-            f", {t_sim:.1f} s")
-
-
 # --- dynamic modes ------------------------------------------------------------------------
 
 TABLE_COLUMNS = {"pressure_table": "pressure_Pa", "flow_table": "mass_flow_kg_s"}
 
 
 def read_table(path: str, key: str) -> tuple[np.ndarray, np.ndarray]:
-    """(time_s, values) of a ``pressure_table`` or ``flow_table`` CSV, checked: the header names
-    time_s and the value column, times strictly increasing and >= 0, every entry finite,
-    flows >= 0.  Errors name the parameter and the file."""
-    column = TABLE_COLUMNS[key]
-    try:
-        with open(path, newline="") as fh:
-            rows = [r for r in _csv.reader(fh) if r and any(c.strip() for c in r)]
-    except OSError as e:
-        raise ValueError(f"{key} = {path!r} cannot be read: {e.strerror or e}") from None
-    if not rows:
-        raise ValueError(f"{key} = {path!r} is empty; expected columns time_s,{column}")
-    head = [c.strip() for c in rows[0]]
-    if "time_s" not in head or column not in head:
-        raise ValueError(f"{key} = {path!r} needs the columns time_s and {column}, got {','.join(head)}")
-    it, iv = head.index("time_s"), head.index(column)
-    t, v = [], []
-    for n, r in enumerate(rows[1:], start=2):
-        try:
-            t.append(float(r[it]))
-            v.append(float(r[iv]))
-        except (ValueError, IndexError):
-            raise ValueError(f"{key} = {path!r}, line {n}: not two numbers: {','.join(r)}") from None
-    t, v = np.array(t), np.array(v)
-    if len(t) < 1:
-        raise ValueError(f"{key} = {path!r} has no data rows")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
-        raise ValueError(f"{key} = {path!r} holds NaN or infinite values (line "
-                         f"{2 + int(np.argmin(np.isfinite(t) & np.isfinite(v)))})")
-    if t[0] < 0 or np.any(np.diff(t) <= 0):
-        bad = 2 + (int(np.argmax(np.diff(t) <= 0)) + 1 if len(t) > 1 and np.any(np.diff(t) <= 0) else 0)
-        raise ValueError(f"{key} = {path!r}: time_s must start at >= 0 and increase strictly (line {bad})")
+    """(time_s, values) of a ``pressure_table`` or ``flow_table`` (flows >= 0)."""
+    t, v = read_time_series(path, TABLE_COLUMNS[key], key)
     if key == "flow_table" and np.any(v < 0):
-        raise ValueError(f"{key} = {path!r}: {column} must be >= 0 (no outflow), got {v.min():g}")
+        raise ValueError(f"{key} = {path!r}: {TABLE_COLUMNS[key]} must be >= 0 (no outflow), got {v.min():g}")
     return t, v
 
 
@@ -473,7 +367,7 @@ class GaugeGas:
 
 
 def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | None, progress: bool, case: str,
-             ref: ReferenceCurve | None = None) -> dict:
+             ref: DiskCurve | None = None) -> dict:
     """One explicit run (``mode`` pressure_history or flow); returns its rows and records.
 
     Written every ``output_dt``: time, pressure (gauge), pole height, volume, gas mass,
@@ -567,7 +461,7 @@ def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | Non
         bar.close()
         recorder.close()
         if recorder.vtu is not None:
-            _retime_series(recorder.vtu, [r["time_s"] for r in rows])
+            recorder.vtu.retime([r["time_s"] for r in rows])
     t_wall = time.perf_counter() - t_wall
     last = rows[-1]
     work = last["work_in_J"]
@@ -579,53 +473,6 @@ def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | Non
             "final": State(x=s.x.numpy(), v=vel0, pressure=p0, volume=vol0)}
 
 
-def _retime_series(vtu, times: list[float]) -> None:
-    """Rewrite the VTU series' ``series.pvd`` with the simulated times (s) as its time steps
-    (the recorder numbers the frames by step)."""
-    vtu.entries = [(t, name) for t, (_, name) in zip(times, vtu.entries)]
-    if not vtu.entries:
-        return
-    body = "\n".join(f'    <DataSet timestep="{t:.10g}" part="0" file="{f}"/>' for t, f in vtu.entries)
-    (vtu.folder / "series.pvd").write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
-                                           f"  <Collection>\n{body}\n  </Collection>\n</VTKFile>\n")
-
-
-def compare_dynamic(rows: list[dict], ref: ReferenceCurve, low: float = 0.3) -> dict:
-    """The dynamic p(h) against the ODE curve: the largest |p/p_ODE(h) − 1| over the written
-    steps with p_ODE(h) >= ``low`` · the ODE maximum, and whether the pole passed the height
-    of the ODE maximum."""
-    h_dense, p_dense = ref.dense(2000)
-    top = ref.max_pressure or float(np.max(p_dense))
-    errs = []
-    for r in rows:
-        h = r["pole_height_m"]
-        if h is None or not math.isfinite(h) or h > h_dense[-1]:
-            continue
-        q = float(np.interp(h, h_dense, p_dense))
-        if q >= low * top:
-            errs.append(abs(r["pressure_Pa"] / q - 1.0))
-    h_top = None if ref.top is None else ref.top.pole_height
-    return {"pressure_error_vs_ode": max(errs) if errs else None, "points_compared": len(errs),
-            "reference_max_pressure_Pa": ref.max_pressure, "reference_pole_height_at_max_m": h_top,
-            "passed_maximum_height": bool(h_top is not None and max(r["pole_height_m"] for r in rows) > h_top),
-            "max_pressure_Pa": max(r["pressure_Pa"] for r in rows),
-            "max_pole_height_m": max(r["pole_height_m"] for r in rows)}
-
-
-def _dynamic_report_line(case: str, mode: str, res: dict, c: dict) -> str:
-    u = res["unstable"]
-    flag = ("UNSTABLE at t = {:.3f} s, p = {:.0f} Pa, pole height {} m".format(
-        u["time_s"], u["pressure_Pa"], "n/a" if u["pole_height_m"] is None else f"{u['pole_height_m']:.4f}")
-        if u else "stable")
-    err = c["pressure_error_vs_ode"]
-    return (f"{case} {mode}: {flag}; t_end {res['rows'][-1]['time_s']:.3f} s ({res['stop']}), "
-            f"dt {res['dt_s']:.3g} s, {res['steps']} steps, max pole height {c['max_pole_height_m']:.4f} m, "
-            f"max p {c['max_pressure_Pa']:.0f} Pa (ODE max {c['reference_max_pressure_Pa'] or float('nan'):.0f} Pa), "
-            f"p vs ODE p(h) {'n/a' if err is None else f'{100 * err:.2f} %'}, "
-            f"energy balance {100 * (res['energy_balance_error'] or 0):.3f} % of the work in, "
-            f"{res['wall_time_s']:.1f} s")
-
-
 def run_dynamic(p: dict, out: Path, progress: bool = True) -> dict:
     t0 = time.perf_counter()
     modes = ("flow", "pressure_history") if p["control"] == "both" else (p["control"],)
@@ -633,8 +480,7 @@ def run_dynamic(p: dict, out: Path, progress: bool = True) -> dict:
     csv_writer = ObservablesCSV(out / "observables.csv")
     try:
         for n, (case, label, material) in enumerate(cases(p)):
-            ref = ReferenceCurve(material, p["radius"], p["thickness"], progress=progress,
-                                 desc=f"{NAME} {case} reference")
+            ref = reference_curve(material, p, progress, case)
             h_ref, p_ref = ref.dense()
             pv_curves.append({"x": h_ref, "y": p_ref, "label": f"ODE, {label}", "color": f"C{n % 10}", "lw": 5.0,
                               "alpha": 0.3})
@@ -652,7 +498,7 @@ def run_dynamic(p: dict, out: Path, progress: bool = True) -> dict:
                          max_energy_balance_error=res["max_energy_balance_error"],
                          work_in_J=rows[-1]["work_in_J"], dissipated_J=rows[-1]["dissipated_J"])
                 cases_[key] = c
-                report.append(_dynamic_report_line(case, mode, res, c))
+                report.append(dynamic_report(case, mode, res, c))
                 style = "-" if mode == "flow" else "--"
                 name = "gas source (control volume)" if mode == "flow" else "pressure history"
                 panel["curves"].append({"x": [r["time_s"] for r in rows], "y": [r["pole_height_m"] for r in rows],
@@ -696,17 +542,16 @@ def run(p: dict, out: Path, progress: bool = True) -> dict:
         for n, (case, label, material) in enumerate(todo):
             colour = f"C{n % 10}"
             t_ref = time.perf_counter()
-            ref = ReferenceCurve(material, p["radius"], p["thickness"], progress=progress,
-                                 desc=f"{NAME} {case} reference")
+            ref = reference_curve(material, p, progress, case)
             t_ref = time.perf_counter() - t_ref
             t_sim = time.perf_counter()
             model, final, rows = inflate(p, material, csv_writer, out, progress, case)
             t_sim = time.perf_counter() - t_sim
-            cmp_ = compare(rows, ref)
+            cmp_ = compare_quasi_static(rows, ref)
             cmp_.update(label=label, simulation_wall_time_s=t_sim, reference_wall_time_s=t_ref,
                         iterations=int(sum(r["iterations"] for r in rows)), triangles=model.mesh.n_triangles * 4)
             cases_[case] = cmp_
-            report.append(_report_line(case, cmp_, t_sim))
+            report.append(quasi_static_report(case, cmp_, t_sim))
             h_ref, p_ref = ref.dense()
             curves.append({"x": h_ref, "y": p_ref, "label": f"ODE reference, {label}", "color": colour})
             curves.append({"x": [r["pole_height_m"] for r in rows], "y": [r["pressure_Pa"] for r in rows],

@@ -10,6 +10,8 @@ import pytest
 
 from warpballoon.io import ObservablesCSV
 from warpballoon.materials import NeoHookean
+from warpballoon.reference.clamped_disk import DiskCurve
+from warpballoon.studies.seed002 import compare_dynamic
 from warpballoon.scene import execute, resolve
 
 
@@ -20,7 +22,7 @@ def bubble():
 
 @pytest.fixture(scope="module")
 def refs(bubble):
-    return {c: bubble.ReferenceCurve(NeoHookean(c), 0.075, 1.57e-3) for c in (115590.0, 105010.0)}
+    return {c: DiskCurve(NeoHookean(c), 0.075, 1.57e-3) for c in (115590.0, 105010.0)}
 
 
 def simulate(bubble, tmp_path, c10, ref=None, **over):
@@ -42,7 +44,7 @@ def test_slow_flow_follows_the_ode_curve_past_the_maximum(bubble, refs, tmp_path
     ref = refs[115590.0]
     res = simulate(bubble, tmp_path, 115590.0, ref, control="flow", n_rings=12, mass_flow=1.2e-3, duration=1.5,
                    gas_law="isothermal")
-    c = bubble.compare_dynamic(res["rows"], ref)
+    c = compare_dynamic(res["rows"], ref)
     assert c["points_compared"] > 100
     assert c["pressure_error_vs_ode"] < 0.01
     assert c["passed_maximum_height"]

@@ -8,6 +8,7 @@ import pytest
 from warpballoon import observables as obs
 from warpballoon.materials import PDMS_SYLGARD184, MooneyRivlin, NeoHookean, Ogden
 from warpballoon.reference import cylinder_pressure, sphere_limit_point, sphere_pressure
+from warpballoon.reference.clamped_disk import DiskCurve
 from warpballoon.setups import sphere_model, tube_model
 from warpballoon.solvers.loadstep import continuation
 
@@ -74,7 +75,7 @@ def bubble():
 
 @pytest.fixture(scope="module")
 def bubble_reference(bubble):
-    return bubble.ReferenceCurve(NeoHookean(115590.0), 0.075, 1.57e-3)
+    return DiskCurve(NeoHookean(115590.0), 0.075, 1.57e-3)
 
 
 def run_bubble(bubble, reference, tmp_path, **over):

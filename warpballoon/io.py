@@ -65,10 +65,54 @@ class VTUSeries:
                            cell_data={k: [np.asarray(v)] for k, v in cell_data.items()})
         mesh.write(self.folder / name)
         self.entries.append((time, name))
+        self._write_collection()
+
+    def retime(self, times) -> None:
+        """Give the frames written so far the times ``times`` (e.g. the simulated seconds of
+        an explicit run, whose recorder numbers them by step)."""
+        self.entries = [(float(t), name) for t, (_, name) in zip(times, self.entries)]
+        if self.entries:
+            self._write_collection()
+
+    def _write_collection(self) -> None:
         rows = "\n".join(f'    <DataSet timestep="{t:.10g}" part="0" file="{f}"/>' for t, f in self.entries)
         (self.folder / "series.pvd").write_text(
             '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
             f"{rows}\n  </Collection>\n</VTKFile>\n")
+
+
+def read_time_series(path, column: str, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """(time_s, values) of a CSV with the columns ``time_s`` and ``column`` (others are
+    ignored), checked: times strictly increasing from >= 0 s, every entry finite.  Errors
+    (ValueError) name the parameter ``key`` that gave the file, the file and the line."""
+    try:
+        with open(path, newline="") as fh:
+            rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    except OSError as e:
+        raise ValueError(f"{key} = {path!r} cannot be read: {e.strerror or e}") from None
+    if not rows:
+        raise ValueError(f"{key} = {path!r} is empty; expected columns time_s,{column}")
+    head = [c.strip() for c in rows[0]]
+    if "time_s" not in head or column not in head:
+        raise ValueError(f"{key} = {path!r} needs the columns time_s and {column}, got {','.join(head)}")
+    it, iv = head.index("time_s"), head.index(column)
+    t, v = [], []
+    for n, r in enumerate(rows[1:], start=2):
+        try:
+            t.append(float(r[it]))
+            v.append(float(r[iv]))
+        except (ValueError, IndexError):
+            raise ValueError(f"{key} = {path!r}, line {n}: not two numbers: {','.join(r)}") from None
+    t, v = np.array(t), np.array(v)
+    if len(t) < 1:
+        raise ValueError(f"{key} = {path!r} has no data rows")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+        raise ValueError(f"{key} = {path!r} holds NaN or infinite values (line "
+                         f"{2 + int(np.argmin(np.isfinite(t) & np.isfinite(v)))})")
+    if t[0] < 0 or np.any(np.diff(t) <= 0):
+        bad = 2 + (int(np.argmax(np.diff(t) <= 0)) + 1 if len(t) > 1 and np.any(np.diff(t) <= 0) else 0)
+        raise ValueError(f"{key} = {path!r}: time_s must start at >= 0 and increase strictly (line {bad})")
+    return t, v
 
 
 def versions() -> dict:

@@ -40,6 +40,7 @@ from functools import lru_cache
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq, minimize_scalar
 
 from .ogden import MembraneEnergy
@@ -248,3 +249,53 @@ class ClampedDisk:
         while g(hi) < 0:
             hi *= 1.3
         return self.solve(brentq(g, 1.0 + 1e-9, hi, xtol=1e-13))
+
+
+class DiskCurve:
+    """The inflation curve of a clamped disk on a grid of pole stretches, splined for
+    look-ups (pressures in Pa, pole heights in m).
+
+    ``top`` is the pressure maximum (a :class:`DiskSolution`), None for a material whose
+    pressure keeps rising up to pole stretch 4.5 (the end of the grid).  ``callback()``
+    after each solution (progress bars).
+    """
+
+    def __init__(self, material, radius: float, thickness: float, n: int = 36, callback=None):
+        disk = ClampedDisk(material, radius, thickness)
+        try:
+            self.top = disk.pressure_maximum(max_pole_stretch=4.5)
+        except ValueError:
+            self.top = None
+        if self.top is not None:
+            lam = np.concatenate([1.0 + np.geomspace(1e-3, self.top.pole_stretch - 1.0, n // 2)[:-1],
+                                  np.linspace(self.top.pole_stretch, 4.5, n // 2)])
+        else:
+            lam = 1.0 + np.geomspace(1e-3, 3.5, n)
+        sols = disk.curve(lam, callback=callback)
+        self.lam = lam
+        self.p = np.array([s.pressure for s in sols])
+        self.h = np.array([s.pole_height for s in sols])
+        self.v = np.array([s.volume for s in sols])
+        self._p, self._h = CubicSpline(lam, self.p), CubicSpline(lam, self.h)
+
+    @property
+    def max_pressure(self) -> float | None:
+        return None if self.top is None else self.top.pressure
+
+    def dense(self, n: int = 400) -> tuple[np.ndarray, np.ndarray]:
+        """(pole height, pressure) on a fine grid for plotting."""
+        lam = np.linspace(self.lam[0], self.lam[-1], n)
+        return self._h(lam), self._p(lam)
+
+    def height_at_pressure(self, p: float) -> float:
+        """Pole height on the rising branch at pressure p (p below the maximum)."""
+        hi = self.top.pole_stretch if self.top is not None else self.lam[-1]
+        lam = brentq(lambda s: self._p(s) - p, 1.0, hi)
+        return float(self._h(lam))
+
+    def pressure_at_height(self, h: float) -> float | None:
+        """Pressure at pole height h, None beyond the tabulated curve."""
+        if not self.h[0] <= h <= self.h[-1]:
+            return None
+        lam = brentq(lambda s: self._h(s) - h, 1.0, self.lam[-1])
+        return float(self._p(lam))
