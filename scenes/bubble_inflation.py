@@ -51,7 +51,7 @@ from warpballoon.studies.seed002 import compare_dynamic, compare_quasi_static, d
 from warpballoon.scene import Param, ignored, length, script_main
 from warpballoon.model import Control, State
 from warpballoon.setups import clamped_disk_model, dome_guess, inflation
-from warpballoon.solvers.dynamics import EnergyLedger, stable_time_step, verlet_init, verlet_step
+from warpballoon.solvers.dynamics import EnergyLedger, explicit_run, stable_time_step, verlet_init
 from warpballoon.solvers.loadstep import continuation
 
 NAME = "bubble_inflation"
@@ -399,10 +399,7 @@ def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | Non
     else:
         h_top = None
     margin = float(p["instability_margin"])
-    rows, unstable, stop = [], None, "duration"
-    # copies: on the CPU .numpy() is a view, which the next step overwrites
-    vol0, vel0 = model.pressure.volume(s.x), s.v.numpy().copy()
-    p0 = float(s.control.pressure)
+    rows, watch = [], {"unstable": None, "stop": "duration"}
 
     def row_of(k, x, vel, vol, pressure):
         st = State(x=x, v=vel, pressure=pressure, volume=vol)
@@ -419,44 +416,39 @@ def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | Non
                     "energy_balance_J": ledger.work_in - strain - kin - ledger.dissipated,
                     "stretch": lam1}
 
-    st, row = row_of(0, s.x.numpy(), vel0, vol0, p0)
+    def on_step(f) -> bool:
+        written = f.k % every == 0 or f.k == n_steps
+        x = f.positions() if (written or not f.finite or h_top is not None) else None
+        if x is not None and f.finite and watch["unstable"] is None and h_top is not None:
+            h = float(x[pole, 2])
+            if h > h_top and f.pressure > (1.0 + margin) * float(np.interp(h, h_dense, p_dense)):
+                watch["unstable"] = {"time_s": f.time, "pressure_Pa": f.pressure, "pole_height_m": h}
+        if not f.finite:
+            watch["stop"] = "diverged (non-finite state)"
+            watch["unstable"] = watch["unstable"] or {"time_s": f.time, "pressure_Pa": f.pressure,
+                                                      "pole_height_m": None}
+            return True
+        # a runaway bursts within a few written steps
+        burst = watch["unstable"] is not None and x is not None and \
+            float(np.max(obs.stretches(model, State(x=x, v=f.v))[:, 0])) > float(p["burst_stretch"])
+        if written or burst:
+            st, row = row_of(f.k, x, f.v, f.volume, f.pressure)
+            recorder.write(row, st)
+            rows.append(row)
+            bar.update(every)
+            if row["stretch"] > float(p["burst_stretch"]):
+                watch["stop"] = f"burst (largest principal stretch {row['stretch']:.3g} > {p['burst_stretch']:g})"
+                return True
+        return False
+
+    st, row = row_of(0, s.x.numpy(), s.v.numpy().copy(), model.pressure.volume(s.x), float(s.control.pressure))
     recorder.write(row, st)
     rows.append(row)
     t_wall = time.perf_counter()
     bar = tqdm(total=n_steps, desc=f"{NAME} {case} {mode}", disable=not progress, leave=False, mininterval=0.5)
     try:
-        for k in range(1, n_steps + 1):
-            if gas is not None:
-                verlet_step(model, s, dt, float(p["damping"]), gas=gas)
-            else:
-                verlet_step(model, s, dt, float(p["damping"]), control=Control(pressure=p_of_t(s.time + dt)))
-            vel1 = s.v.numpy().copy()
-            vol1 = model.pressure.volume(s.x)
-            p1 = float(s.control.pressure)
-            ledger.step(dt, p0, p1, vol0, vol1, vel0, vel1)
-            vel0, vol0, p0 = vel1, vol1, p1
-            finite = math.isfinite(vol1) and bool(np.all(np.isfinite(vel1)))
-            x = s.x.numpy() if (k % every == 0 or k == n_steps or not finite or h_top is not None) else None
-            if x is not None and finite and unstable is None and h_top is not None:
-                h = float(x[pole, 2])
-                if h > h_top and p1 > (1.0 + margin) * float(np.interp(h, h_dense, p_dense)):
-                    unstable = {"time_s": s.time, "pressure_Pa": p1, "pole_height_m": h}
-            if not finite:
-                stop = "diverged (non-finite state)"
-                if unstable is None:
-                    unstable = {"time_s": s.time, "pressure_Pa": p1, "pole_height_m": None}
-                break
-            burst = False
-            if unstable is not None and x is not None:  # a runaway bursts within a few written steps
-                burst = float(np.max(obs.stretches(model, State(x=x, v=vel1))[:, 0])) > float(p["burst_stretch"])
-            if k % every == 0 or k == n_steps or burst:
-                st, row = row_of(k, x, vel1, vol1, p1)
-                recorder.write(row, st)
-                rows.append(row)
-                bar.update(every)
-                if row["stretch"] > float(p["burst_stretch"]):
-                    stop = f"burst (largest principal stretch {row['stretch']:.3g} > {p['burst_stretch']:g})"
-                    break
+        end = explicit_run(model, s, dt, n_steps, on_step, float(p["damping"]), pressure_at=p_of_t, gas=gas,
+                            ledger=ledger)
     finally:
         bar.close()
         recorder.close()
@@ -465,12 +457,12 @@ def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | Non
     t_wall = time.perf_counter() - t_wall
     last = rows[-1]
     work = last["work_in_J"]
-    return {"model": model, "rows": rows, "unstable": unstable, "stop": stop, "dt_s": dt, "time_step": step_info,
-            "steps": k, "triangles": 4 * model.mesh.n_triangles, "wall_time_s": t_wall,
+    return {"model": model, "rows": rows, "unstable": watch["unstable"], "stop": watch["stop"], "dt_s": dt,
+            "time_step": step_info, "steps": end.k, "triangles": 4 * model.mesh.n_triangles, "wall_time_s": t_wall,
             "energy_balance_error": abs(last["energy_balance_J"]) / work if work > 0 else None,
             "max_energy_balance_error": (max(abs(r["energy_balance_J"]) for r in rows) / max(r["work_in_J"] for r in rows)
                                          if work > 0 else None),
-            "final": State(x=s.x.numpy(), v=vel0, pressure=p0, volume=vol0)}
+            "final": State(x=s.x.numpy(), v=end.v, pressure=end.pressure, volume=end.volume)}
 
 
 def run_dynamic(p: dict, out: Path, progress: bool = True) -> dict:

@@ -8,6 +8,7 @@ element, roughly h_min / sqrt(3 μ0 / ρ).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,3 +140,51 @@ class EnergyLedger:
 
     def kinetic(self, vel: np.ndarray) -> float:
         return self.scale * 0.5 * float(np.sum(self.mass * np.sum(vel * vel, axis=1)))
+
+
+@dataclass
+class Frame:
+    """One step of :func:`explicit_run` as its observer sees it: step ``k``, the
+    pressure (Pa) and the model's enclosed volume (m³) at its end, a copy of the
+    velocities (m/s), whether the state is finite; positions (m) on request (a copy from
+    the device)."""
+
+    k: int
+    pressure: float
+    volume: float
+    v: np.ndarray
+    finite: bool
+    state: VerletState
+
+    @property
+    def time(self) -> float:
+        return self.state.time
+
+    def positions(self) -> np.ndarray:
+        return self.state.x.numpy()
+
+
+def explicit_run(model: Model, s: VerletState, dt: float, n_steps: int, on_step, damping: float = 0.0,
+                 pressure_at=None, gas=None, ledger: EnergyLedger | None = None) -> Frame:
+    """Advance ``s`` by up to ``n_steps`` steps of ``dt`` (s) with :func:`verlet_step`, the
+    load a follower pressure history ``pressure_at(t)`` (Pa) or a filled ``gas``, the
+    energy booked in ``ledger``; ``on_step(frame)`` after each step ends the run by
+    returning True.  Returns the last frame."""
+    vol0, vel0 = model.pressure.volume(s.x), s.v.numpy().copy()  # copies: on the CPU .numpy() is a view
+    p0 = float(s.control.pressure)
+    frame = Frame(0, p0, vol0, vel0, True, s)
+    for k in range(1, n_steps + 1):
+        if gas is not None:
+            verlet_step(model, s, dt, damping, gas=gas)
+        else:
+            verlet_step(model, s, dt, damping, control=Control(pressure=pressure_at(s.time + dt)))
+        vel1 = s.v.numpy().copy()
+        vol1 = model.pressure.volume(s.x)
+        p1 = float(s.control.pressure)
+        if ledger is not None:
+            ledger.step(dt, p0, p1, vol0, vol1, vel0, vel1)
+        vel0, vol0, p0 = vel1, vol1, p1
+        frame = Frame(k, p1, vol1, vel1, math.isfinite(vol1) and bool(np.all(np.isfinite(vel1))), s)
+        if on_step(frame):
+            break
+    return frame
