@@ -1,35 +1,14 @@
 """Bubble-inflation test of seed 002: a clamped circular sheet inflated past its pressure
-maximum under volume control, against the axisymmetric ODE reference.
+maximum, quasi-static (volume or pressure control) against the axisymmetric ODE reference
+(:class:`warpballoon.reference.clamped_disk.DiskCurve`), or dynamic (seed 002 section 5,
+Figs. 7-8: explicit velocity Verlet, a pressure history or a control-volume gas source).
 
-Defaults from seed 002: radius 0.075 m (D = 15 cm), sheet 1.57 mm, neo-Hookean C10 = 115590 Pa
-and 105010 Pa (the two ABS fits; one curve each).  ``material`` picks neo_hookean,
-mooney_rivlin (every C10 of the list with the one ``c01``) or ogden (one case from ``mu`` and
-``alpha``); each case is compared with :class:`warpballoon.reference.ClampedDisk` of the
-same material.  The quarter disk uses two symmetry planes.
-
-Dynamic modes (seed 002 section 5, Figs. 7-8): explicit velocity Verlet with lumped masses
-ρ H A0 (``density``, ABS 1040 kg/m³) and mass-proportional damping ``damping`` (1/s).
-
-* ``control=pressure_history``: uniform follower pressure p(t), a smooth ramp
-  p = max_pressure (1 − cos(π t / rise_time)) / 2 held after ``rise_time``, or the measured
-  history ``pressure_table=FILE.csv`` (columns time_s, pressure_Pa; linear in between, the
-  end values held outside).
-* ``control=flow``: the control-volume gas (:class:`warpballoon.loads.ControlVolumeGas`):
-  ``mass_flow`` (kg/s, or ``flow_table=FILE.csv`` with time_s, mass_flow_kg_s) enters at
-  ``gas_temperature`` into the bubble plus a ``chamber_volume`` below the sheet, filled at the
-  ``ambient_pressure``; ``gas_law`` isothermal or adiabatic (``gamma``).  The membrane feels the
-  gauge pressure p_gas − p_ambient.
-* ``control=both``: flow, then pressure_history, for every material (Figs. 7-8 side by side).
-
-The time step is ``dt_safety`` · h_min / sqrt(4 μ0/ρ) (:func:`stable_time_step`).  A run stops
-at ``duration`` or when the largest principal stretch passes ``burst_stretch``.  It is flagged
-``unstable`` when the pole is beyond the height of the ODE pressure maximum and the pressure
-exceeds the ODE pressure at that height by more than ``instability_margin`` (no equilibrium at
-the current load holds it: the bubble runs away).
-
-A setting that the chosen mode would ignore (``duration`` under ``control=volume``, ``steps``
-under a dynamic mode, ``max_pressure`` beside a ``pressure_table``, ...) is refused before
-anything is written (:func:`check_used`).
+Defaults from seed 002: radius 0.075 m, sheet 1.57 mm, neo-Hookean C10 = 115590 and
+105010 Pa (one curve each); the quarter disk uses two symmetry planes.  Outputs:
+``observables.csv``, a VTU series per case, ``pressure_vs_pole_height.png`` and
+``final_shape.png`` (dynamic: also ``pole_height_vs_time.png``).  The modes, their settings
+and the instability test are described in ``docs/seed002.md``; a setting the chosen mode
+would ignore is refused before anything is written (:func:`check_used`).
 """
 
 from __future__ import annotations

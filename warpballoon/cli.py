@@ -211,6 +211,17 @@ def main(argv=None) -> int:
     i.add_argument("--overwrite", action="store_true", help="replace an earlier run in --out")
     i.add_argument("--no-progress", action="store_true")
     i.add_argument("-v", "--verbose", **quiet)
+    g = sub.add_parser("reproduce", help="run a paper's study and write REPORT.md (ours beside the paper's)",
+                       description="Run the study of one of the papers (sweeps on Dask) and write DIR/REPORT.md: "
+                                   "for every table, figure and claim, the paper's value, ours and a verdict.",
+                       epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    g.add_argument("paper", choices=["seed000", "seed001", "seed002"])
+    g.add_argument("--out", required=True)
+    g.add_argument("--quick", action="store_true", help="small meshes and few runs (minutes; for a first look)")
+    g.add_argument("--workers", type=int, default=2, help="local single-threaded worker processes")
+    g.add_argument("--overwrite", action="store_true", help="rerun every sweep instead of resuming")
+    g.add_argument("--no-progress", action="store_true")
+    g.add_argument("-v", "--verbose", **quiet)
     f = sub.add_parser("reference", help="write a reference curve as CSV",
                        description="Write a reference curve as CSV.",
                        epilog=f"cases, their keys, defaults and units:\n\n{describe_references()}\n\n{EXIT_CODES}",
@@ -237,6 +248,8 @@ def main(argv=None) -> int:
             return _sweep(a)
         if a.command == "identify":
             return _identify(a)
+        if a.command == "reproduce":
+            return _reproduce(a)
         table = reference_table(a.case, a.set)
         out = Path(a.out)
         if out.is_dir():
@@ -277,6 +290,18 @@ def _identify(a) -> int:
         return 1
     print(f"identified.json, fit.png and fitted_sensors.csv written to {a.out}")
     return 0 if record["converged"] else 1
+
+
+def _reproduce(a) -> int:
+    from .reproduce import reproduce
+
+    _scene.quiet_start(a.verbose)
+    if a.workers < 1:
+        raise BadInput("--workers must be >= 1")
+    claims = reproduce(a.paper, a.out, a.quick, a.workers, not a.no_progress, a.overwrite)
+    counts = {v: sum(c.verdict == v for c in claims) for v in ("reproduced", "differs", "not reproducible")}
+    print(", ".join(f"{n} {v}" for v, n in counts.items()) + f"; report in {Path(a.out) / 'REPORT.md'}")
+    return 0
 
 
 def _sweep(a) -> int:

@@ -1,5 +1,6 @@
 """Seed 002 (the bubble-inflation test): a run's curve against the clamped disk's ODE
-reference, and the report lines of a case.  Pressures in Pa, heights in m."""
+reference, the report lines of a case, and the paper's reproduction (:func:`plan`,
+:func:`claims`).  Pressures in Pa, heights in m, times in s."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import math
 import numpy as np
 
 from ..reference.clamped_disk import DiskCurve
+from .plan import Claim, Sweep
 
 
 def compare_quasi_static(rows: list[dict], ref: DiskCurve) -> dict:
@@ -75,3 +77,66 @@ def dynamic_report(case: str, mode: str, res: dict, c: dict) -> str:
             f"p vs ODE p(h) {'n/a' if err is None else f'{100 * err:.2f} %'}, "
             f"energy balance {100 * (res['energy_balance_error'] or 0):.3f} % of the work in, "
             f"{res['wall_time_s']:.1f} s")
+
+
+# --- the reproduction (warpballoon reproduce seed002) ----------------------------------------
+
+RUNAWAY_PRESSURE = 8700.0  # Pa: above the softer sheet's maximum (8262 Pa, ODE), below the stiffer's (9094 Pa)
+
+
+def plan(quick: bool) -> list[Sweep]:
+    """Fig. 3's quasi-static curves (volume control through the maximum), and Figs. 7-8's
+    pair: a gas source and a pressure history that rises past the softer sheet's maximum
+    (the paper's history is not given; ours ramps to :data:`RUNAWAY_PRESSURE` in 0.6 s)."""
+    mesh = ["n_rings=8"] if quick else []
+    return [Sweep("quasi_static", "bubble_inflation", ["control=volume"], mesh + ["vtu=false"]),
+            Sweep("dynamic", "bubble_inflation", ["control=both"],
+                  mesh + ["vtu=false", f"max_pressure={RUNAWAY_PRESSURE:g}"] + (["duration=0.8"] if quick else []))]
+
+
+def claims(runs: dict[str, dict], out) -> list[Claim]:
+    qs = runs.get("quasi_static/control=volume")
+    dyn = runs.get("dynamic/control=both")
+    found = []
+    if qs is None:
+        found.append(Claim("Fig. 3", "pressure maximum", "-", "run failed", "not reproducible", "the run failed"))
+    else:
+        for case, c in qs["cases"].items():
+            a = qs["parameters"]["radius"]
+            ratio = c["reference_pole_height_at_max_m"] / a
+            found.append(Claim(
+                "Fig. 3", f"{c['label']}: at the pressure maximum the bubble height is of the order of the radius; "
+                          "beyond it the height rises while the pressure falls",
+                "h ≈ a (no number)",
+                f"p_max {c['max_pressure_Pa']:.0f} Pa (ODE {c['reference_max_pressure_Pa']:.0f} Pa, "
+                f"{100 * c['max_pressure_error']:+.2f} %) at h = {ratio:.2f} a; "
+                f"{'passed' if c['passed_maximum'] else 'did not pass'} the maximum",
+                "reproduced" if 0.5 < ratio < 2.0 and c["passed_maximum"] else "differs"))
+    if dyn is None:
+        found.append(Claim("Figs. 7-8", "dynamic pair", "-", "run failed", "not reproducible", "the run failed"))
+        return found
+    cases = dyn["cases"]
+    stiff, soft = sorted({k.rsplit("_", 1)[0].removesuffix("_pressure") for k in cases},
+                         key=lambda k: -float(k.split("_")[1]))
+    for sheet, fig in ((stiff, "Fig. 7"), (soft, "Fig. 8")):
+        gas, hist = cases[f"{sheet}_flow"], cases[f"{sheet}_pressure_history"]
+        ours = (f"gas source: {_stability(gas)}; pressure history: {_stability(hist)} "
+                f"(max pole height {gas['max_pole_height_m']:.3f} / {hist['max_pole_height_m']:.3f} m)")
+        if fig == "Fig. 7":
+            both = not gas["unstable"] and not hist["unstable"]
+            found.append(Claim(fig, f"{gas['label']}: both formulations give the same, stable inflation",
+                               "stable, alike", ours, "reproduced" if both else "differs",
+                               "stability compared; the heights are not, our gas inflow is not matched to the "
+                               "pressure history" if both else ""))
+        else:
+            ok = hist["unstable"] is not None and not gas["unstable"]
+            found.append(Claim(fig, f"{gas['label']}: the pressure boundary condition becomes unstable, the gas "
+                                    "(ALE) solution does not", "unstable after t = 0.6 s", ours,
+                               "reproduced" if ok else "differs",
+                               "onset time set by our pressure history, not the paper's" if ok else ""))
+    return found
+
+
+def _stability(c: dict) -> str:
+    u = c["unstable"]
+    return "stable" if u is None else f"unstable from t = {u['time_s']:.3f} s"

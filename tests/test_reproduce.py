@@ -1,0 +1,65 @@
+"""warpballoon reproduce: a study's sweeps run, its claims judged, REPORT.md written."""
+
+import sys
+import types
+
+import pytest
+
+from warpballoon import reproduce as rep
+from warpballoon.studies import seed002
+from warpballoon.studies.plan import Claim, Sweep
+
+
+def test_a_verdict_must_be_one_of_three():
+    with pytest.raises(ValueError, match="verdict must be one of"):
+        Claim("Fig. 1", "x", "1", "2", "close enough")
+
+
+def test_unknown_paper_is_refused():
+    with pytest.raises(ValueError, match="unknown paper 'seed003'"):
+        rep.study("seed003")
+
+
+def test_a_study_runs_its_sweeps_and_writes_the_report(tmp_path, monkeypatch):
+    seen = {}
+
+    def claims(runs, out):
+        seen.update(runs)
+        s = runs["sphere/n=2"]
+        return [Claim("Fig. 1", "p(λ) as in closed form", "0 %", f"{100 * s['max_pressure_error']:.2f} %",
+                      "reproduced" if s["max_pressure_error"] < 0.5 else "differs")]
+
+    fake = types.ModuleType("fake_study")
+    fake.plan = lambda quick: [Sweep("sphere", "spherical_balloon", ["n=2"], ["steps=2", "vtu=false"])]
+    fake.claims = claims
+    monkeypatch.setitem(sys.modules, "fake_study", fake)
+    monkeypatch.setitem(rep.STUDIES, "seed002", "fake_study")
+    out = tmp_path / "rep"
+    result = rep.reproduce("seed002", out, quick=True, workers=1, progress=False)
+    assert [c.where for c in result] == ["Fig. 1"] and list(seen) == ["sphere/n=2"]
+    assert seen["sphere/n=2"]["status"] == "ok"
+    report = (out / "REPORT.md").read_text()
+    assert "# Reproduction of seed 002 (quick" in report and "| Fig. 1 | p(λ) as in closed form |" in report
+    assert "1 reproduced, 0 differs, 0 not reproducible of 1 items." in report and "sphere " in report
+
+
+def summary(cases):
+    return {"cases": cases, "parameters": {"radius": 0.075}}
+
+
+def dyn(label, unstable=None, height=0.09):
+    return {"label": label, "unstable": unstable, "max_pole_height_m": height}
+
+
+def test_seed002_verdicts_follow_the_runs():
+    qs = summary({"c10_1": {"label": "A", "reference_pole_height_at_max_m": 0.088, "max_pressure_Pa": 9100.0,
+                            "reference_max_pressure_Pa": 9094.0, "max_pressure_error": 6e-4, "passed_maximum": False}})
+    runaway = {"time_s": 0.55, "pressure_Pa": 8300.0, "pole_height_m": 0.09}
+    good = summary({"c10_115590_flow": dyn("stiff"), "c10_115590_pressure_history": dyn("stiff"),
+                    "c10_105010_flow": dyn("soft"), "c10_105010_pressure_history": dyn("soft", runaway)})
+    found = seed002.claims({"quasi_static/control=volume": qs, "dynamic/control=both": good}, None)
+    assert [c.verdict for c in found] == ["differs", "reproduced", "reproduced"]  # the maximum was not passed
+    assert "unstable from t = 0.550 s" in found[2].ours
+    bad = summary({**good["cases"], "c10_105010_flow": dyn("soft", runaway)})
+    found = seed002.claims({"dynamic/control=both": bad}, None)
+    assert [c.verdict for c in found] == ["not reproducible", "reproduced", "differs"]

@@ -1,0 +1,72 @@
+"""``warpballoon reproduce seed000|seed001|seed002 --out DIR [--quick]``: a paper's study,
+run and judged.
+
+A study (``warpballoon.studies.seedNNN``) declares ``plan(quick)``, the sweeps its claims
+rest on (:class:`~warpballoon.studies.plan.Sweep`: a scene, its grids and fixed settings), and ``claims(runs, out)``,
+which reads the finished runs (``{"<sweep>/<run>": summary}``) and returns one
+:class:`~warpballoon.studies.plan.Claim` per table, figure or statement of the paper: the paper's number beside ours
+and a verdict.  The sweeps run on Dask (:func:`warpballoon.sweep.sweep`: resumable, a
+failed run recorded, not fatal), each into ``DIR/<sweep>/``; the report is
+``DIR/REPORT.md``, with the wall time of every sweep.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from pathlib import Path
+
+from .papers import PAPERS
+from .scene import BadInput, read_summary
+from .studies.plan import VERDICTS, Claim
+
+STUDIES = {f"seed{k}": f"warpballoon.studies.seed{k}" for k in PAPERS}
+
+
+def study(paper: str):
+    if paper not in STUDIES:
+        raise BadInput(f"unknown paper {paper!r}; choose from {', '.join(STUDIES)}")
+    module = importlib.import_module(STUDIES[paper])
+    if not hasattr(module, "plan"):
+        raise BadInput(f"{paper}: no reproduction study yet")
+    return module
+
+
+def reproduce(paper: str, out, quick: bool = False, workers: int = 2, progress: bool = True,
+              overwrite: bool = False) -> list[Claim]:
+    """Run ``paper``'s study into ``out`` and write ``out/REPORT.md``; returns its claims."""
+    from .sweep import sweep
+
+    module = study(paper)
+    out = Path(out)
+    runs, times, failed = {}, {}, []
+    for s in module.plan(quick):
+        t0 = time.perf_counter()
+        rows = sweep(s.scene, s.grid, out / s.name, s.sets, workers, progress=progress, overwrite=overwrite)
+        times[s.name] = time.perf_counter() - t0
+        for r in rows:
+            summary = read_summary(out / s.name / r["folder"])
+            if r["status"] == "ok" and summary is not None:
+                runs[f"{s.name}/{r['folder']}"] = summary
+            else:
+                failed.append(f"{s.name}/{r['folder']}: {r.get('error') or r['status']}")
+    claims = module.claims(runs, out)
+    write_report(out / "REPORT.md", paper, claims, times, failed, quick)
+    return claims
+
+
+def write_report(path: Path, paper: str, claims: list[Claim], times: dict, failed: list[str], quick: bool) -> None:
+    seed = paper.removeprefix("seed")
+    counts = {v: sum(c.verdict == v for c in claims) for v in VERDICTS}
+    lines = [f"# Reproduction of seed {seed}{' (quick: small meshes, few runs)' if quick else ''}", "",
+             f"*{PAPERS[seed]}*", "",
+             ", ".join(f"{n} {v}" for v, n in counts.items()) + f" of {len(claims)} items.", "",
+             "| where | the paper | its value | ours | verdict |", "|---|---|---|---|---|"]
+    cell = lambda s: str(s).replace("|", "\\|").replace("\n", " ")  # noqa: E731
+    for c in claims:
+        verdict = c.verdict + (f" ({c.why})" if c.why else "")
+        lines.append(f"| {cell(c.where)} | {cell(c.statement)} | {cell(c.paper)} | {cell(c.ours)} | {cell(verdict)} |")
+    lines += ["", "Wall time (2 workers): " + ", ".join(f"{k} {v:.0f} s" for k, v in times.items()) + "."]
+    if failed:
+        lines += ["", "Runs that failed (their folders say why):", *[f"- {f}" for f in failed]]
+    path.write_text("\n".join(lines) + "\n")
