@@ -365,3 +365,71 @@ def test_touchdown_prediction_extrapolates_the_root_of_the_gap():
     held = r <= a0 + v  # in contact at the last state: the secant stays
     assert np.array_equal(fixed[held], guess[held])
     assert np.all(dx[:, :2] == 0)  # along the plane's normal
+
+
+@pytest.mark.parametrize("case", ["friction", "wall"])
+def test_contact_on_a_second_body_is_the_first_body_result_shifted(rng, case):
+    """A contact term built with ``first_node`` (its mesh the Model's second body) gives
+    the gaps, forces, Hessian blocks, history, calibration and predictor corrections of
+    the same term on the mesh alone, on node numbers shifted by the first body's nodes."""
+    from warpballoon.contact import WallLaw
+    from warpballoon.model import Body
+
+    other = disk(0.02, 3, "full")           # the first body: not in contact, nodes 0 … k − 1
+    m = cylinder(1.0e-3, 0.4e-3, 24, 3, "full")
+    lumen = WrinkledLumen(1.111e-3, 0.2e-3, 12)
+    k = other.n_nodes
+    subset = np.arange(0, m.n_nodes, 2)
+    law = WallLaw(7e-6, np.concatenate([[0.0], np.cumsum(rng.uniform(1e3, 5e3, 12))])) if case == "wall" else None
+    kw = dict(friction=0.0 if law else 0.4, nodes=subset, wall=law)
+    alone = ContactTerm(m, lumen, **kw)
+    shifted = ContactTerm(m, lumen, first_node=k, **kw)
+    x = m.vertices * 1.12 + rng.normal(scale=2e-5, size=m.vertices.shape)
+    xx = np.concatenate([other.vertices - [0, 0, 1.0], x])    # the Model's positions
+    if law is None:
+        alone.calibrate(x, 1e4, 1e-5)
+        shifted.calibrate(xx, 1e4, 1e-5)
+        assert np.array_equal(alone.k_np, shifted.k_np)
+    assert np.array_equal(shifted.nodes_np, subset + k) and np.array_equal(shifted.contact_nodes, subset + k)
+    assert np.array_equal(shifted.force_nodes, subset + k)
+    for a, b in zip(alone.gaps(x), shifted.gaps(xx)):
+        assert np.array_equal(a, b)
+    nodes, g = shifted.node_gaps(xx)
+    assert np.array_equal(nodes, alone.node_gaps(x)[0] + k) and np.array_equal(g, alone.node_gaps(x)[1])
+    assert (g < 0).sum() > 3
+    assert shifted.penalty_contacts(xx, 0.0) == alone.penalty_contacts(x, 0.0)
+
+    one = Model(m, [alone])
+    two = Model([Body("other", other), Body("balloon", m)], [shifted])
+    c = Control()
+    h1 = {alone.name: alone.initial_history(x, c)}
+    h2 = {shifted.name: shifted.initial_history(xx, c)}
+    x2 = x + rng.normal(scale=3e-6, size=x.shape)
+    xx2 = np.concatenate([xx[:k], x2])
+    for _ in range(2):  # anchors, then the lagged normal forces (and nodal areas of a wall)
+        h1, ch1 = one.commit(x2, c, h1)
+        h2, ch2 = two.commit(xx2, c, h2)
+        assert ch1 == ch2
+    for name in ("k", "anchored", "anchor", "anchor_n", "normal_force", "status", "previous"):
+        assert np.array_equal(getattr(h1[alone.name], name), getattr(h2[shifted.name], name)), name
+    if law is None:
+        assert (h1[alone.name].status > 0).any()
+    e1, f1 = one.energy_forces(x2, c, h1, project=False)
+    e2, f2 = two.energy_forces(xx2, c, h2, project=False)
+    assert e1 > 0 and e1 == e2
+    assert np.array_equal(f2[k:], f1) and not f2[:k].any()
+    assert np.array_equal(shifted.nodal_forces(xx2, c, h2[shifted.name]), alone.nodal_forces(x2, c, h1[alone.name]))
+    b1, n1 = alone.hessian_blocks(one.to_device(x2), c, h1[alone.name])
+    b2, n2 = shifted.hessian_blocks(two.to_device(xx2), c, h2[shifted.name])
+    assert np.array_equal(b1, b2) and np.array_equal(n2, n1 + k)
+    fix1 = alone.correct_prediction(x * 0.99, 0.0, x, 1.0, x * 1.01, 2.0)
+    fix2 = shifted.correct_prediction(np.concatenate([xx[:k], x * 0.99]), 0.0, xx, 1.0,
+                                      np.concatenate([xx[:k], x * 1.01]), 2.0)
+    assert (fix1 is None) == (fix2 is None)
+    if fix1 is not None:
+        assert np.array_equal(fix2[0], fix1[0] + k) and np.array_equal(fix2[1], fix1[1])
+    st = two.initial_state()
+    st.x[:] = xx2
+    nodes, g = shifted.node_gaps(xx2)
+    with pytest.raises(ValueError, match=f"start inside .* node {nodes[np.argmin(g)]},"):
+        initial_penetration(two, st)

@@ -132,7 +132,7 @@ def test_two_body_contact_action_reaction_and_gradient():
     x[:nb, :2] *= (radius + 1.3e-6) / radius
     x[:, :2] += 1e-8 * rng.standard_normal((len(x), 2))
     e, grad = contact.energy_gradient(x)
-    assert e > 0 and (contact.gaps(x) < 0).sum() > nb // 2
+    assert e > 0 and (contact.gaps(x)[0] < 0).sum() > nb // 2
     assert np.abs(grad.sum(axis=0)).max() < 1e-12 * np.abs(grad).max()                  # action = reaction
     moment = np.sum(x[:, 0] * grad[:, 1] - x[:, 1] * grad[:, 0])
     assert abs(moment) < 1e-10 * np.abs(grad).max() * radius
@@ -158,7 +158,7 @@ def test_balloon_in_round_deformable_lumen_matches_free_cylinder_plus_tube():
     errors = []
 
     def on_step(k, s):
-        if (contact.gaps(s.x) < 0).all():
+        if (contact.gaps(s.x)[0] < 0).all():
             lam = np.linalg.norm(s.x[balloon][:, :2], axis=1).mean() / radius
             r_t = vessel.lumen_radii(tm, s.x[tissue]).mean()
             ref = float(cylinder_pressure(PDMS, radius, 0.5e-6, lam)) + float(tube_pressure(W, r_t)[0])
@@ -240,7 +240,7 @@ def test_first_contact_step_converges_in_a_quarter_round_lumen():
     first = vessel.start(model, cwl.prestretched_tissue(cwl._tissue_key(p))[3])
     guess = cwl.start_guess(model, mat, p, 10.0, limit=0.5 * p["distance"], state=first)
     st, ok = newton_solve(model, guess, Control(pressure=10.0), tol=vessel.TISSUE_TOL)
-    assert ok and (contact.gaps(st.x) < 0).any()
+    assert ok and (contact.gaps(st.x)[0] < 0).any()
 
 
 def test_fibre_frame_follows_the_lumen():

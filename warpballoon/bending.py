@@ -232,12 +232,14 @@ def plate_stiffness(material: Material, thickness: float) -> float:
 
 
 class BendingTerm(Term):
-    """Hinge bending energy of a mesh; ``mirror_planes`` are (point, normal) symmetry planes."""
+    """Hinge bending energy of a mesh; ``mirror_planes`` are (point, normal) symmetry planes;
+    ``first_node`` places the mesh in a Model of several bodies (the global number of its
+    node 0)."""
 
     name = "bending"
 
     def __init__(self, mesh: Mesh, material: Material, thickness: float, mirror_planes=(),
-                 stiffness: float | None = None, device=None):
+                 stiffness: float | None = None, device=None, first_node: int = 0):
         check_mesh(mesh)
         if not np.isfinite(thickness) or thickness <= 0:
             raise ValueError(f"thickness must be positive, got {thickness} m")
@@ -274,10 +276,14 @@ class BendingTerm(Term):
         self.mirror = wa(np.concatenate(mirror).astype(np.int32), int)
         self.pp = wa(np.concatenate(points), wp.vec3d)
         self.pn = wa(np.concatenate(normals), wp.vec3d)
-        self.theta0 = self.angles(wa(x, wp.vec3d))
+        self.theta0 = self.angles(wa(x, wp.vec3d))  # on the mesh's own numbers and positions
+        self.first_node = int(first_node)
+        if self.first_node:
+            self.hinges_np = h + self.first_node
+            self.hinge = wa(self.hinges_np, wp.vec4i)
 
     def angles(self, x: wp.array) -> wp.array:
-        """Hinge angles θ (rad) at positions x."""
+        """Hinge angles θ (rad) at positions x (the Model's nodes)."""
         theta = wp.zeros(len(self.hinge), dtype=f64, device=self.device)
         wp.launch(hinge_angle_kernel, dim=len(self.hinge), inputs=[x, self.hinge, self.mirror, self.pp, self.pn, theta],
                   device=self.device)

@@ -158,12 +158,6 @@ def lumen_sdf_hessian(p: wp.vec3d, c: ColliderParams):
 
 
 @wp.func
-def lumen_sdf(p: wp.vec3d, c: ColliderParams):
-    d, nrm, hess = lumen_sdf_hessian(p, c)
-    return d, nrm
-
-
-@wp.func
 def lumen_radial_hessian(p: wp.vec3d, c: ColliderParams):
     """(d, ∇d, ∇²d) of the radial gap f = r_lumen(θ) − ρ (the ring model's measure of
     give).  In polar coordinates (f_ρ = −1, f_ρρ = f_ρθ = 0, f_θ = r', f_θθ = r''):
@@ -183,13 +177,6 @@ def lumen_radial_hessian(p: wp.vec3d, c: ColliderParams):
     hess = wp.outer(et, et) * ((ddr / rho - f64(1.0)) / rho) - (wp.outer(er, et) + wp.outer(et, er)) * (
         dr / (rho * rho))
     return c.side * (r - rho), (et * (dr / rho) - er) * c.side, hess * c.side
-
-
-@wp.func
-def lumen_radial(p: wp.vec3d, c: ColliderParams):
-    """Radial gap and its gradient (:func:`lumen_radial_hessian` without the Hessian)."""
-    d, g, h = lumen_radial_hessian(p, c)
-    return d, g
 
 
 # ---- triangle mesh -----------------------------------------------------------------
@@ -288,12 +275,6 @@ def mesh_sdf_hessian(p: wp.vec3d, c: ColliderParams):
             proj = proj - wp.outer(ev, ev)
         hess = proj * (sgn / dist)
     return sgn * dist, nrm, hess
-
-
-@wp.func
-def mesh_sdf(p: wp.vec3d, c: ColliderParams):
-    d, nrm, hess = mesh_sdf_hessian(p, c)
-    return d, nrm
 
 
 @wp.func

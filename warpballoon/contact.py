@@ -33,7 +33,7 @@ import warp as wp
 from .colliders import Collider, ColliderParams, signed_distance, signed_distance_hessian
 from .kernels import FORWARD_ONLY
 from .mesh import Mesh
-from .model import Term
+from .model import Control, ContactTermBase
 
 wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
@@ -185,19 +185,23 @@ class ContactHistory:
         return self._device
 
 
-class ContactTerm(Term):
+class ContactTerm(ContactTermBase):
     """Contact of the nodes ``nodes`` (default all) of ``mesh`` with one ``collider``,
     posed by the Control's load parameter.
 
     ``friction`` is the Coulomb coefficient μ ≥ 0 (``float('inf')`` for no-slip).
     ``stiffness`` is the nodal penalty stiffness, N/m (scalar or per node); usually set
-    by :meth:`calibrate` instead.
+    by :meth:`calibrate` instead.  ``first_node`` is the global number of the mesh's node 0
+    in a Model of several bodies: ``nodes`` are the mesh's own numbers, :attr:`nodes_np`
+    (and everything the term reports) the Model's, ``nodes + first_node``; positions x are
+    always the Model's.
     """
 
     name = "contact"
 
     def __init__(self, mesh: Mesh, collider: Collider, friction: float = 0.0, stiffness=1.0,
-                 nodes=None, wall: "WallLaw | None" = None, device=None, name: str = "contact"):
+                 nodes=None, wall: "WallLaw | None" = None, device=None, name: str = "contact",
+                 first_node: int = 0):
         friction = float(friction)
         if not (friction >= 0.0):
             raise ValueError(f"friction coefficient must be >= 0 (inf for no-slip), got {friction}")
@@ -211,25 +215,34 @@ class ContactTerm(Term):
         self.mesh, self.collider, self.device = mesh, collider, device
         self.friction = friction
         self.no_slip = int(np.isinf(friction))
-        self.nodes_np = np.arange(mesh.n_nodes) if nodes is None else np.asarray(nodes, int).ravel()
-        if len(self.nodes_np) and (self.nodes_np.min() < 0 or self.nodes_np.max() >= mesh.n_nodes
-                                   or len(np.unique(self.nodes_np)) != len(self.nodes_np)):
+        self.first_node = int(first_node)
+        if self.first_node < 0:
+            raise ValueError(f"first_node must be >= 0, got {first_node}")
+        local = np.arange(mesh.n_nodes) if nodes is None else np.asarray(nodes, int).ravel()
+        if len(local) and (local.min() < 0 or local.max() >= mesh.n_nodes or len(np.unique(local)) != len(local)):
             raise ValueError("contact nodes must be distinct nodes of the mesh")
+        self.local_nodes = local                    # the mesh's numbers (its nodal areas)
+        self.nodes_np = local + self.first_node     # the Model's numbers (positions, forces)
         self.nodes = wp.array(self.nodes_np, dtype=int, device=device)
         m = len(self.nodes_np)
         if wall is not None:  # the nodal coefficient is the node's area, updated at each commit
-            stiffness = mesh.nodal_areas()[self.nodes_np]
+            stiffness = mesh.nodal_areas()[self.local_nodes]
         self.k_np = np.broadcast_to(np.asarray(stiffness, float), (m,)).copy()
+
+    def _nodal_areas(self, x: np.ndarray) -> np.ndarray:
+        """Current lumped areas (m²) of the contact nodes, x the Model's positions."""
+        body = x[self.first_node:self.first_node + self.mesh.n_nodes]
+        return self.mesh.nodal_areas(body)[self.local_nodes]
 
     # ---- parameters (set while building the model, before a run) ---------------------
     def calibrate(self, x: np.ndarray, pressure: float, penetration: float) -> None:
-        """Set kᵢ so that a contact pressure ``pressure`` (Pa) on the current nodal area gives
-        half the allowed ``penetration`` (m)."""
+        """Set kᵢ so that a contact pressure ``pressure`` (Pa) on the current nodal area (at
+        the Model's positions ``x``, m) gives half the allowed ``penetration`` (m)."""
         if self.wall is not None:
             raise ValueError("a compliant wall sets its own stiffness: calibrate only rigid contact")
         if penetration <= 0 or not np.isfinite(penetration):
             raise ValueError(f"allowed penetration must be positive, got {penetration}")
-        area = self.mesh.nodal_areas(x)[self.nodes_np]
+        area = self._nodal_areas(x)
         self.k_np = 2.0 * abs(pressure) * area / penetration
 
     # ---- history (anchors, lagged normal force, stick/slip) -------------------------
@@ -256,7 +269,7 @@ class ContactTerm(Term):
         if self.wall is not None:
             # the wall pushes on the balloon's current area: lag the nodal areas like the
             # friction state, so a converged step has them consistent with its shape
-            area = self.mesh.nodal_areas(x)[self.nodes_np]
+            area = self._nodal_areas(x)
             if touching.any():
                 changed = float(np.max(np.abs(area - k)[touching]) / np.max(area[touching]))
             h["k"] = k = area
@@ -355,7 +368,16 @@ class ContactTerm(Term):
                   device=self.device)
         return hb.numpy(), self.nodes_np[:, None]
 
-    # ---- observables ------------------------------------------------------------------
+    # ---- observables (the contact protocol, warpballoon.model.ContactTermBase) ----------
+    @property
+    def contact_nodes(self) -> np.ndarray:
+        return self.nodes_np
+
+    @property
+    def force_nodes(self) -> np.ndarray:
+        """The contact nodes: the collider is rigid."""
+        return self.nodes_np
+
     def gaps(self, x: np.ndarray, load: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Signed distances (m) and normals of the contact nodes at positions x, with the
         collider posed at ``load``."""
@@ -365,8 +387,13 @@ class ContactTerm(Term):
         """(contact nodes, their signed gaps (m)) at positions x."""
         return self.nodes_np, self.gaps(x, load)[0]
 
-    def nodal_forces(self, x: np.ndarray, control, history: ContactHistory) -> np.ndarray:
-        """Force (N) the collider exerts on each contact node, normal and friction, (m, 3)."""
+    def nodal_forces(self, x: np.ndarray, control: Control | None = None,
+                     history: ContactHistory | None = None) -> np.ndarray:
+        """Force (N) the collider exerts on each contact node, normal and friction, (m, 3),
+        under ``control`` (default: no load) with ``history`` (default: the initial one,
+        no friction anchors)."""
+        control = Control() if control is None else control
+        history = self.initial_history(x, control) if history is None else history
         xw = wp.array(x, dtype=wp.vec3d, device=self.device)
         f = wp.zeros(len(x), dtype=wp.vec3d, device=self.device)
         e = wp.zeros(1, dtype=f64, device=self.device)
@@ -382,6 +409,16 @@ class ContactTerm(Term):
         n = history.anchor_n[stick]
         ut = u - n * np.sum(u * n, 1, keepdims=True)
         return float(np.linalg.norm(ut, axis=1).max())
+
+    def initial_penetration(self, x: np.ndarray, load: float = 0.0) -> None:
+        """Raise ValueError if a contact node at positions ``x`` already lies inside the
+        collider posed at ``load``."""
+        d, _ = self.gaps(x, load)
+        inside = np.flatnonzero(d < 0)
+        if len(inside):
+            i = int(self.nodes_np[inside[np.argmin(d[inside])]])
+            raise ValueError(f"{len(inside)} membrane node(s) start inside the {self.collider.name} collider "
+                             f"(deepest: node {i}, {-d.min():.3g} m inside); move the collider or the mesh")
 
 
 class WallLaw:
@@ -407,13 +444,7 @@ class WallLaw:
 
 
 def initial_penetration(model, state) -> None:
-    """Raise ValueError if a node of ``state`` already lies inside a collider of ``model``."""
-    for t in model.terms:
-        if not isinstance(t, ContactTerm):
-            continue
-        d, _ = t.gaps(state.x, state.load)
-        inside = np.flatnonzero(d < 0)
-        if len(inside):
-            i = int(t.nodes_np[inside[np.argmin(d[inside])]])
-            raise ValueError(f"{len(inside)} membrane node(s) start inside the {t.collider.name} collider "
-                             f"(deepest: node {i}, {-d.min():.3g} m inside); move the collider or the mesh")
+    """Raise ValueError if a node of ``state`` already penetrates in a contact term of
+    ``model`` (:meth:`~warpballoon.model.ContactTermBase.initial_penetration` of each)."""
+    for t in model.contact_terms():
+        t.initial_penetration(state.x, state.load)

@@ -18,7 +18,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import FORWARD_ONLY
-from .materials import MAX_OGDEN_TERMS, MOONEY_RIVLIN, NEO_HOOKEAN, Material
+from .materials import MAX_OGDEN_TERMS, Material
 from .mesh import Mesh, check_mesh
 from .model import Term
 
@@ -404,7 +404,8 @@ class MembraneTerm(Term):
     ``first_node`` is the global number of the mesh's node 0 in a Model of several
     bodies.  ``threads`` splits the triangles into that many chunks, each launched from its own
     Python thread into its own force buffer (Warp runs each CPU launch on one thread, and
-    launches on separate data run in parallel).
+    launches on separate data run in parallel).  Those threads live until :meth:`close`
+    (which :meth:`~warpballoon.model.Model.close` calls).
     """
 
     name = "membrane"
@@ -434,6 +435,11 @@ class MembraneTerm(Term):
             ))
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._tri_np = None
+
+    def close(self) -> None:
+        """Shut the worker threads down (idempotent); the term is not evaluated afterwards."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
 
     def _launch(self, c, x, energy, f):
         wp.launch(membrane_forces_kernel, dim=len(c["tri"]),

@@ -261,9 +261,6 @@ def disk(radius: float, n_rings: int, sector: str = "full") -> Mesh:
     if sector == "quarter":
         sets["symmetry_x"] = np.flatnonzero(x[:, 0] == 0.0)
         sets["symmetry_y"] = np.flatnonzero(x[:, 1] == 0.0)
-    if sector == "sector":
-        sets["symmetry_0"] = np.arange(n_z + 1)
-        sets["symmetry_1"] = n_theta * (n_z + 1) + np.arange(n_z + 1)
     return Mesh(x, tris, sets)
 
 

@@ -15,8 +15,11 @@ After NVIDIA Newton's Model/State/Control split and JAX-MD's explicit state:
   the load parameter that poses colliders and prescribed displacements).  Solvers read
   it; nothing stores it in a term.
 
-Every energy term implements :class:`Term`: energy and forces, closed-form Hessian blocks,
-and the update of its history after a converged step.
+Every energy term implements :class:`Term`: energy and forces, closed-form Hessian blocks
+(both required), and the update of its history after a converged step; a contact term
+implements :class:`ContactTermBase` too (gaps, normals and contact forces).  A Model that
+holds threads (a multi-threaded membrane) releases them with :meth:`Model.close` or a
+``with`` block.
 
 Boundary conditions are per-node projections P (3×3): a free node has P = I, a node on a
 symmetry plane with normal n has P = I − n nᵀ, a fixed or prescribed node has P = 0.
@@ -26,6 +29,7 @@ Units: m, N, J, Pa.
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 import threading
 from dataclasses import dataclass, field
@@ -91,24 +95,45 @@ class Control:
         return dataclasses.replace(self, **changes)
 
 
-class Term:
-    """The protocol every energy term implements (LAMMPS' one style per concern).
+class Term(abc.ABC):
+    """The contract every energy term implements (LAMMPS' one style per concern).
 
-    ``x`` is a Warp array of all node positions (m) on the Model's device, ``history``
-    this term's entry of ``State.history`` (None for terms without history).
+    ``x`` is a Warp array (dtype ``vec3d``) of all the Model's node positions (m) on its
+    device, in global node numbers (a term on a body other than the first adds the body's
+    first node number to its own); ``history`` is this term's entry of ``State.history``
+    (None for terms without history); ``control`` the :class:`Control` of the step.
 
-    * ``add_forces(x, f, energy, control, history)``: accumulate −∂E/∂x into ``f`` and E
-      into ``energy[0]`` (J).
-    * ``hessian_blocks(x, control, history) -> (blocks (m, 3k, 3k), nodes (m, k))``:
-      the closed-form element Hessians ∂²E/∂x² and the global nodes of each element.
-    * ``initial_history(x, control)``: the history a run starts from.
-    * ``commit(x, control, history) -> (history, change)``: the history after the
-      converged positions x (numpy) and how much it changed (0: a fixed point).
+    Required (abstract):
 
-    Subclasses override what they need; the defaults describe a term without history.
+    * :meth:`add_forces` ``(x, f, energy, control, history) -> None``
+    * :meth:`hessian_blocks` ``(x, control, history) -> (blocks, nodes)``
+
+    Optional hooks, whose defaults describe a term without history that holds nothing:
+
+    * :meth:`initial_history` ``(x, control)``: the history a run starts from.
+    * :meth:`commit` ``(x, control, history) -> (history, change)``: the history after
+      the converged positions x (numpy) and how much it changed (0: a fixed point).
+    * :meth:`penalty_contacts`, :meth:`correct_prediction`: what the load stepper asks of
+      contact (0 and None otherwise).
+    * :meth:`close`: release what the term holds (threads); :meth:`Model.close` calls it.
     """
 
     name = "term"
+
+    @abc.abstractmethod
+    def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control: Control, history) -> None:
+        """Accumulate this term's forces −∂E/∂x (N) into ``f`` (Warp ``vec3d`` array, one
+        entry per node of the Model) and its energy E (J) into ``energy[0]`` (Warp float64
+        array of length 1), at positions ``x`` (m).  Add to both, never overwrite: the
+        Model sums every term into the same arrays."""
+
+    @abc.abstractmethod
+    def hessian_blocks(self, x: wp.array, control: Control, history) -> tuple[np.ndarray, np.ndarray]:
+        """The closed-form element Hessians ∂²E/∂x² at positions ``x`` (m): ``blocks``
+        (m, 3k, 3k) float64 in N/m, rows and columns ordered node by node (x, y, z of the
+        element's first node, then its second …), and ``nodes`` (m, k) the global node
+        numbers of each element.  Blocks of a node pair that does not interact are zeros
+        (kept: the sparsity pattern must not depend on x where the solvers reuse it)."""
 
     def initial_history(self, x: np.ndarray, control: Control):
         return None
@@ -127,6 +152,62 @@ class Term:
         extrapolated from the converged positions ``before`` and ``last`` (at their loads):
         (nodes, displacements (k, 3), m), or None for none."""
         return None
+
+    def close(self) -> None:
+        """Release what the term holds beyond memory (worker threads); the term is not
+        evaluated afterwards.  Must be safe to call more than once.  Default: nothing."""
+
+
+class ContactTermBase(Term):
+    """The protocol of a contact term, one signature for every kind of contact (a rigid
+    collider, :class:`warpballoon.contact.ContactTerm`; a deforming polyline,
+    :class:`warpballoon.node_segment.SegmentContactTerm`), so that solvers, sensors and
+    scenes read any of them alike.  SI units: m, N.
+
+    Required: :attr:`contact_nodes`, :meth:`gaps`, :attr:`force_nodes`,
+    :meth:`nodal_forces`.  :meth:`node_gaps` and :meth:`initial_penetration` follow from
+    them (a term may override either).  All node numbers are global (the Model's)."""
+
+    @property
+    @abc.abstractmethod
+    def contact_nodes(self) -> np.ndarray:
+        """Global numbers (m,) of the nodes whose gaps the term measures, in the order of
+        :meth:`gaps`."""
+
+    @abc.abstractmethod
+    def gaps(self, x: np.ndarray, load: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(gaps (m,) m, normals (m, 3)) of the contact nodes at positions ``x`` ((n, 3) m,
+        the Model's nodes), with anything the load parameter moves posed at ``load``: the
+        signed gap (positive: free, negative: penetrating; +inf where nothing is within the
+        term's reach) and the unit normal along which the gap grows (∂g/∂x of the node;
+        zero where nothing is within reach)."""
+
+    @property
+    @abc.abstractmethod
+    def force_nodes(self) -> np.ndarray:
+        """Global numbers (k,) of the nodes the contact pushes, in the order of
+        :meth:`nodal_forces` (the contact nodes, and a deforming master's nodes)."""
+
+    @abc.abstractmethod
+    def nodal_forces(self, x: np.ndarray, control: Control | None = None, history=None) -> np.ndarray:
+        """Contact forces (N), (k, 3), on :attr:`force_nodes` at positions ``x`` (m) under
+        ``control`` (default: no load) with the term's ``history`` (default: its initial
+        history, for terms that keep one)."""
+
+    def node_gaps(self, x: np.ndarray, load: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(contact nodes, their signed gaps (m)) at positions x (see :meth:`gaps`)."""
+        return self.contact_nodes, self.gaps(x, load)[0]
+
+    def initial_penetration(self, x: np.ndarray, load: float = 0.0) -> None:
+        """Raise ValueError if a contact node already penetrates at positions ``x`` (the
+        start of a run, at ``load``): the penalty would push it out before any load acts,
+        and friction would anchor it where it is, inside."""
+        nodes, d = self.node_gaps(x, load)
+        inside = np.flatnonzero(d < 0)
+        if len(inside):
+            i = int(nodes[inside[np.argmin(d[inside])]])
+            raise ValueError(f"{len(inside)} node(s) start in contact {self.name!r} penetrating "
+                             f"(deepest: node {i}, {-d.min():.3g} m inside); move the bodies apart")
 
 
 @dataclass(frozen=True)
@@ -264,7 +345,11 @@ class Model:
     nodes are numbered one after the other.  ``terms`` are the energy terms (membrane,
     springs, bending, contact …); ``pressure`` is the optional
     :class:`~warpballoon.loads.PressureTerm` whose pressure or volume a Control sets.  A
-    term belongs to one Model only.
+    term belongs to one Model only.  A term on a body other than the first is built with
+    that body's first node number (``first_node``: :attr:`Body.first`).
+
+    The Model owns its terms: :meth:`close` (or leaving a ``with`` block) releases what
+    they hold, such as a multi-threaded membrane's worker threads.
 
     ``pressure_floor`` (Pa) is the smallest pressure the solvers measure residual forces
     against: a body whose forces carry a round-off floor (a stiff volume penalty times the
@@ -304,6 +389,7 @@ class Model:
         self._e = wp.zeros(1, dtype=f64, device=device)
         self.nodal_mass = np.concatenate([b.nodal_mass() for b in placed])
         self._patterns = {}
+        self._closed = False
 
     @property
     def n_nodes(self) -> int:
@@ -324,6 +410,34 @@ class Model:
             if t.name == name:
                 return t
         raise KeyError(f"no term {name!r}; terms: {[t.name for t in self.terms]}")
+
+    def contact_terms(self) -> list[ContactTermBase]:
+        """The terms that implement the contact protocol (:class:`ContactTermBase`)."""
+        return [t for t in self.terms if isinstance(t, ContactTermBase)]
+
+    # ---- resources ------------------------------------------------------------------
+    def close(self) -> None:
+        """Release what the terms hold (a multi-threaded membrane's worker threads) and the
+        Model's cached Hessian scatter plans.  Idempotent; the Model is not evaluated
+        afterwards.  ``with Model(...) as model:`` closes it at the end of the block."""
+        if self._closed:
+            return
+        self._closed = True
+        for t in self.terms:
+            close = getattr(t, "close", None)  # terms that only follow the protocol by duck typing may lack it
+            if close is not None:
+                close()
+        self._patterns.clear()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def __enter__(self) -> "Model":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     @property
     def shear_modulus(self) -> float:

@@ -25,17 +25,21 @@ import numpy as np
 import warp as wp
 
 from .membrane import accumulate_kernel
-from .model import Term
+from .model import Control, ContactTermBase
 
 f64 = wp.float64
 _E = np.array([[0.0, 1.0], [-1.0, 0.0]])   # ∂²(u × v)/∂u∂v
 WINDOW = 4  # masters per slave in the Hessian's fixed pattern
 
 
-class SegmentContactTerm(Term):
+class SegmentContactTerm(ContactTermBase):
     """Penalty contact of ``slaves`` (global node numbers, tributary areas ``areas`` m²)
     against the ordered polyline ``masters`` (global node numbers), stiffness ``stiffness``
-    (Pa/m).  The free side is on the left of the polyline's direction."""
+    (Pa/m).  The free side is on the left of the polyline's direction.
+
+    The contact protocol's load parameter does not move anything here (both bodies are
+    solved for); ``load`` is accepted and ignored, as are ``control`` and ``history``
+    (frictionless penalty contact has none)."""
 
     name = "two_body_contact"
 
@@ -90,12 +94,41 @@ class SegmentContactTerm(Term):
         seg[none], gap[none], kind[none] = -1, np.inf, 0
         return seg, gap, kind
 
-    def gaps(self, x: np.ndarray) -> np.ndarray:
-        return self.pairs(x)[1]
+    # ---- the contact protocol (warpballoon.model.ContactTermBase) -----------------------
+    @property
+    def contact_nodes(self) -> np.ndarray:
+        """The slaves."""
+        return self.slaves
 
-    def node_gaps(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(slave nodes, their signed gaps (m)) at positions x."""
-        return self.slaves, self.gaps(x)
+    @property
+    def force_nodes(self) -> np.ndarray:
+        """The slaves, then the masters (both bodies are pushed)."""
+        return np.concatenate([self.slaves, self.masters])
+
+    def gaps(self, x: np.ndarray, load: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(signed gaps (m), unit normals (m, 3)) of the slaves at positions x: the normal
+        is ∂g/∂s in the plane (z = 0), the segment's left normal for a segment's interior
+        and the direction from the vertex for a vertex (its pseudo-normal's side); +inf and
+        zero where nothing lies within the cutoff.  ``load`` is ignored."""
+        seg, gap, kind = self.pairs(x)
+        normal = np.zeros((len(seg), 3))
+        near = np.flatnonzero(seg >= 0)
+        if len(near):
+            sg, kd = seg[near], kind[near]
+            s = x[self.slaves[near]][:, :2]
+            pts = x[self.masters][:, :2]
+            d = pts[sg + 1] - pts[sg]
+            n_seg = np.stack([-d[:, 1], d[:, 0]], -1) / np.linalg.norm(d, axis=1)[:, None]
+            v = s - pts[np.where(kd == 1, sg, sg + 1)]
+            r = np.linalg.norm(v, axis=1)
+            vertex = (kd > 0) & (r > 0.0)
+            n_vert = np.sign(gap[near])[:, None] * v / np.where(vertex, r, 1.0)[:, None]
+            normal[near, :2] = np.where(vertex[:, None], n_vert, n_seg)
+        return gap, normal
+
+    def node_gaps(self, x: np.ndarray, load: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(slave nodes, their signed gaps (m)) at positions x; ``load`` is ignored."""
+        return self.slaves, self.pairs(x)[1]
 
     def _kinematics(self, x: np.ndarray, active: np.ndarray, seg: np.ndarray, kind: np.ndarray, gap: np.ndarray):
         """g, ∇g (m, 6) and ∇²g (m, 6, 6) over (s, a, b) in the plane for the active slaves."""
@@ -214,6 +247,7 @@ class SegmentContactTerm(Term):
         th_s = np.arctan2(x[self.slaves][:, 1], x[self.slaves][:, 0])
         return np.clip(np.searchsorted(th_m, th_s) - 1, 0, len(self.masters) - 2)
 
-    def nodal_forces(self, x: np.ndarray) -> np.ndarray:
-        """Contact forces (n, 3) N on every node (slaves and masters)."""
-        return -self.energy_gradient(x)[1]
+    def nodal_forces(self, x: np.ndarray, control: Control | None = None, history=None) -> np.ndarray:
+        """Contact forces (k, 3) N on :attr:`force_nodes` (the slaves, then the masters);
+        ``control`` and ``history`` are ignored."""
+        return -self.energy_gradient(x)[1][self.force_nodes]

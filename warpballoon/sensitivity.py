@@ -51,13 +51,6 @@ class Perturbation:
     read_minus: Callable[[np.ndarray], np.ndarray]
 
 
-def _check(model: Model, other: Model) -> None:
-    if other.n_nodes != model.n_nodes or [t.name for t in other.terms] != [t.name for t in model.terms]:
-        raise ValueError("a perturbed Model must have the nodes and terms of the Model it perturbs")
-    if other.has_history():
-        raise ValueError("sensitivities of a path with history-dependent terms (friction) are not supported")
-
-
 def held_offset(model: Model, other: Model) -> np.ndarray:
     """How far ``other``'s boundary conditions move the held components of the positions
     (n, 3, m): (I − P)(X_other − X) with P the admissible-motion projection and X the

@@ -233,11 +233,6 @@ def hgo_energy(f: wp.mat22d, e: wp.vec2d, c: wp.float64, k1: wp.float64, k2: wp.
 
 
 @wp.func
-def xy(v: wp.vec3d):
-    return wp.vec2d(v[0], v[1])
-
-
-@wp.func
 def quad_area_gradient(p: mat42d, k: int):
     """∂a/∂p_k of the shoelace area a = ½ Σ p_k × p_{k+1} (counter-clockwise corners, rows of p)."""
     nx = (k + 1) % 4

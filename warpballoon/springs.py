@@ -37,11 +37,12 @@ def spring_forces_kernel(x: wp.array(dtype=wp.vec3d), edges: wp.array(dtype=wp.v
 
 
 class SpringTerm(Term):
-    """Harmonic springs on the mesh edges (comparison model only)."""
+    """Harmonic springs on the mesh edges (comparison model only); ``first_node`` places
+    the mesh in a Model of several bodies (the global number of its node 0)."""
 
     name = "springs"
 
-    def __init__(self, mesh: Mesh, material: Material, thickness: float, device=None):
+    def __init__(self, mesh: Mesh, material: Material, thickness: float, device=None, first_node: int = 0):
         check_mesh(mesh)
         if not np.isfinite(thickness) or thickness <= 0:
             raise ValueError(f"thickness must be positive, got {thickness} m")
@@ -49,8 +50,10 @@ class SpringTerm(Term):
         self.thickness = np.full(mesh.n_triangles, float(thickness))
         e = mesh.edges()
         x = mesh.vertices
-        self.edges_np = e
+        self.first_node = int(first_node)
         self.rest_np = np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1)
+        e = e + self.first_node  # the Model's node numbers from here on
+        self.edges_np = e
         self.k_np = np.full(len(e), 4.0 * material.shear_modulus * thickness / np.sqrt(3.0))
         self.edges = wp.array(e.astype(np.int32), dtype=wp.vec2i, device=device)
         self.rest = wp.array(self.rest_np, dtype=f64, device=device)

@@ -18,7 +18,6 @@ from typing import Callable
 import numpy as np
 
 from .. import linalg
-from ..contact import initial_penetration
 from ..model import Control, Model, State
 from .fire import fire_solve
 from .newton import NewtonStats, newton_solve
@@ -252,7 +251,10 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
     sparse solver (:func:`warpballoon.linalg.make_solver`).  Each step's State records in
     ``extra``: ``cutbacks``, ``predictor_discarded`` (sub-steps whose secant predictor
     failed and were solved again from the last converged state), ``fire_fallbacks``;
-    pass a ``stepper`` to read the run's totals and timings afterwards.
+    pass a dict as ``record`` to have the run's totals and timings written into it, even
+    when the run fails (:meth:`Stepper.record`: solver, FIRE fallbacks and failures, soft
+    contact starts, linear solver, symbolic analyses, unknowns and Newton timings; and
+    ``predictor_discarded``, ``cutbacks``, ``snap_through``).
 
     Raises ``ValueError`` when a pressure schedule runs past the pressure maximum (no
     equilibrium under pressure control) and :class:`StepFailed` for other failures; the
@@ -267,10 +269,10 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
     tol = tol if tol is not None else (1e-8 if solver == "newton" else 1e-4)
     stepper = Stepper(model, solver, tol, relax_iter if control != "displacement" else 0,
                       linear_solver, max_lag, lag_tol, max_iter)
-    # a free membrane (no contact term: none answers node_gaps) inflated from its stress-free
-    # shape never holds a positive pressure below that shape's volume; a pre-stretched or
-    # pre-inflated start (which a lower pressure may deflate) has no such floor
-    free = model.pressure is not None and not any(hasattr(t, "node_gaps") for t in model.terms)
+    # a free membrane (no contact term) inflated from its stress-free shape never holds a
+    # positive pressure below that shape's volume; a pre-stretched or pre-inflated start
+    # (which a lower pressure may deflate) has no such floor
+    free = model.pressure is not None and not model.contact_terms()
     if free and np.array_equal(state.x, model.mesh.vertices):
         stepper.stress_free_volume = model.volume(state.x)
     totals = {"predictor_discarded": 0, "cutbacks": 0, "snap_through": []}
@@ -294,7 +296,8 @@ def _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, tot
     start = Control(pressure=state.pressure, load=state.load)
     state.history = model.initial_history(state.x, start, state.history)
     if model.has_history():
-        initial_penetration(model, state)
+        for term in model.contact_terms():  # friction would anchor a node that starts inside
+            term.initial_penetration(state.x, state.load)
         # positions the friction history starts from
         state.history, _ = model.commit(state.x, start, state.history)
     if control == "pressure":
