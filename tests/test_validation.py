@@ -9,6 +9,7 @@ from warpballoon import observables as obs
 from warpballoon.materials import PDMS_SYLGARD184, MooneyRivlin, NeoHookean, Ogden
 from warpballoon.reference import cylinder_pressure, sphere_limit_point, sphere_pressure
 from warpballoon.reference.clamped_disk import DiskCurve
+from warpballoon.studies.seed002 import compare_quasi_static
 from warpballoon.setups import sphere_model, tube_model
 from warpballoon.solvers.loadstep import continuation
 
@@ -86,7 +87,7 @@ def run_bubble(bubble, reference, tmp_path, **over):
     csv = ObservablesCSV(tmp_path / "o.csv")
     _, _, rows = bubble.inflate(p, 115590.0, csv, tmp_path, False, "t")
     csv.close()
-    return bubble.compare(rows, reference)
+    return compare_quasi_static(rows, reference)
 
 
 def test_clamped_disk_matches_ode_at_default_resolution(bubble, bubble_reference, tmp_path):

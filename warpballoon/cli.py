@@ -274,6 +274,7 @@ def main(argv=None) -> int:
 
 def _identify(a) -> int:
     from .identify import identify
+    from .scenes import load_scene
 
     _scene.quiet_start(a.verbose)
     if a.max_runs < 2 or a.seed < 0:
