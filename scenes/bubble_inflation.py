@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from warpballoon import observables as obs
 from warpballoon.io import ObservablesCSV, Recorder, read_time_series
-from warpballoon.loads import ControlVolumeGas
+from warpballoon.loads import ControlVolumeGas, GaugeGas
 from warpballoon.materials import MAX_OGDEN_TERMS, Material, make_material
 from warpballoon.plots import plot_curves, plot_panels, render_surface
 from warpballoon.reference.clamped_disk import DiskCurve
@@ -323,26 +323,6 @@ def mass_flow(p: dict):
         t, v = read_table(p["flow_table"], "flow_table")
         return lambda s: float(np.interp(s, t, v))
     return float(p["mass_flow"])
-
-
-class GaugeGas:
-    """A :class:`ControlVolumeGas` seen by the quarter model: the gas fills the bubble plus a
-    chamber below the sheet (``chamber`` m³, whole), and the membrane feels the gauge
-    pressure p − p_ambient.  Has the ``pressure``/``advance`` that :func:`verlet_step` uses."""
-
-    def __init__(self, gas: ControlVolumeGas, ambient: float, chamber: float, share: float = 0.25):
-        self.gas, self.ambient, self.offset = gas, float(ambient), float(chamber) * share
-
-    def fill(self, model_volume: float) -> "GaugeGas":
-        self.gas.fill(self.ambient, model_volume + self.offset)
-        return self
-
-    @property
-    def pressure(self) -> float:
-        return self.gas.pressure - self.ambient
-
-    def advance(self, dt: float, model_volume: float) -> float:
-        return self.gas.advance(dt, model_volume + self.offset) - self.ambient
 
 
 def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | None, progress: bool, case: str,

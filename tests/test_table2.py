@@ -2,21 +2,21 @@
 absolute-pressure gas option, and the refusal of gas=constant with the default material."""
 
 import csv
-import sys
 
 import numpy as np
 import pytest
 from scipy.interpolate import interp1d
 
 from warpballoon.materials import make_material
-from warpballoon.reference import PlatesProblem, sphere_pressure
-from warpballoon.scene import execute, resolve, run_reporting
+from warpballoon.reference import PlatesProblem, constant_pressure_reach, sphere_pressure
+from warpballoon.scene import execute, run_reporting
+from warpballoon.studies.seed000 import PAPER_TABLE2
 
 import warpballoon.scenes.balloon_between_plates as plates
 
 R, H, STRETCH = 0.05, 3e-4, 3.0
-DISPLACEMENTS = np.array(sorted(plates.PAPER_TABLE2))
-THEORY = np.array([plates.PAPER_TABLE2[d][0] for d in DISPLACEMENTS])
+DISPLACEMENTS = np.array(sorted(PAPER_TABLE2))
+THEORY = np.array([PAPER_TABLE2[d][0] for d in DISPLACEMENTS])
 MAT = make_material("mooney_rivlin", c10=0.9e6, c01=0.1e6)
 
 
@@ -40,7 +40,7 @@ def _l_over_r0(**kw):
 def test_gas_alternatives_fall_short_of_the_paper_theory(kw, expected):
     """Neither reproduces the paper's theory row (2.05 / 2.18 / 2.34) within 1 %: the paper's
     l/r0 − 2 grows like 0.4 d/r0 from the smallest displacement on, every membrane model
-    here starts at 0.09–0.16 (the full table of alternatives is in the scene docstring)."""
+    here starts at 0.09–0.16 (the full table of alternatives is in docs/seed000.md)."""
     l = _l_over_r0(**kw)
     assert np.allclose(l, expected, atol=1.5e-3), l
     assert np.all(l / THEORY - 1 < -0.01), l / THEORY - 1
@@ -82,7 +82,7 @@ def test_constant_pressure_is_near_neutral():
     rho = np.array([s.equator_radius for s in sols])
     assert np.all(np.diff(vol) < 0) and np.all(np.diff(rho) < 0)
     assert vol[-1] / vol[0] < 0.99 and sols[-1].plate_force < 0.1  # deflated by 1.7 %, almost no force
-    info = plates.constant_pressure_reach(MAT, resolve(plates.PARAMETERS, []))
+    info = constant_pressure_reach(MAT, R, H, STRETCH)
     assert info["lambda2"] == pytest.approx(2.9483, abs=1e-3)
     assert info["reach_m"] == pytest.approx(R * (STRETCH - 2.9483), rel=1e-2)
     assert info["reach_m"] > sols[-1].plate_displacement

@@ -292,3 +292,49 @@ class ControlVolumeGas:
         self.mass, self.volume, self.pressure, self.time = m1, v1, p1, self.time + dt
         self.temperature = p1 * v1 / (m1 * self.gas_constant)
         return p1
+
+
+class AmbientGas(GasLaw):
+    """:class:`GasLaw` on the absolute pressure: (p + ambient) V^γ = const, p the gauge
+    pressure (Pa) the membrane carries, ``ambient`` the outside pressure (Pa; 0 is the
+    plain gauge-pressure law, 101325 a sealed balloon in air)."""
+
+    def __init__(self, kind: str = "isothermal", gamma: float = 1.4, ambient: float = 0.0):
+        super().__init__(kind, gamma)
+        self.ambient = float(ambient)
+
+    def charge(self, pressure: float, volume: float) -> "AmbientGas":
+        super().charge(pressure + self.ambient, volume)
+        return self
+
+    def pressure(self, volume: float) -> float:
+        return super().pressure(volume) - self.ambient
+
+    def volume_at(self, pressure: float) -> float:
+        return super().volume_at(pressure + self.ambient)
+
+    def dvolume_dp(self, pressure: float) -> float:
+        return super().dvolume_dp(pressure + self.ambient)
+
+    def invariant(self, pressure: float, volume: float) -> float:
+        return super().invariant(pressure + self.ambient, volume)
+
+
+class GaugeGas:
+    """A :class:`ControlVolumeGas` seen by the quarter model: the gas fills the bubble plus a
+    chamber below the sheet (``chamber`` m³, whole), and the membrane feels the gauge
+    pressure p − p_ambient.  Has the ``pressure``/``advance`` that :func:`~warpballoon.solvers.dynamics.verlet_step` uses."""
+
+    def __init__(self, gas: ControlVolumeGas, ambient: float, chamber: float, share: float = 0.25):
+        self.gas, self.ambient, self.offset = gas, float(ambient), float(chamber) * share
+
+    def fill(self, model_volume: float) -> "GaugeGas":
+        self.gas.fill(self.ambient, model_volume + self.offset)
+        return self
+
+    @property
+    def pressure(self) -> float:
+        return self.gas.pressure - self.ambient
+
+    def advance(self, dt: float, model_volume: float) -> float:
+        return self.gas.advance(dt, model_volume + self.offset) - self.ambient

@@ -158,3 +158,70 @@ def balloon_adaption_factor(perimeter: float, ideal: float | None) -> float | No
     if ideal is None or not np.isfinite(ideal) or ideal <= 0:
         return None
     return perimeter / ideal
+
+
+def mean_edge_length(mesh, x: np.ndarray) -> float:
+    """Mean current length (m) of the mesh's edges: the element size."""
+    e = mesh.edges()
+    return float(np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1).mean())
+
+
+def plate_contact(mesh, x: np.ndarray, nodes: np.ndarray, normal_force: np.ndarray, pressure: float,
+                  copies: int = 1) -> dict:
+    """What seed 000 measures of a balloon pressed by a flat plate, from the contact nodes'
+    ``normal_force`` (N, towards the balloon) at gas ``pressure`` (Pa): the plate force F (N),
+    the contact traction per node (Pa), the contact area A (m²: where the traction exceeds
+    p/2, :func:`contact_patch_area`), the contact radius √(A/π) (m) and the force balance
+    F/(p A) − 1 (None before contact).  ``copies``: how many times the model's part of the
+    patch makes the whole one (4 for an octant: its quarter of the plate)."""
+    force = copies * float(np.sum(normal_force))
+    traction = nodal_traction(mesh, x, nodes, normal_force)
+    area = copies * contact_patch_area(mesh, x, traction, 0.5 * pressure)
+    return {"force": force, "traction": traction, "area": area, "radius": float(np.sqrt(area / np.pi)),
+            "force_balance_error": force / (pressure * area) - 1.0 if area > 0 else None}
+
+
+def slip_front(x: np.ndarray, nodes: np.ndarray, history, before, contact_radius: float, r0: float) -> float | None:
+    """The radius (m) of the slip front: the innermost contact node (of ``nodes``) that slid
+    during the last step, i.e. whose friction anchor moved (by more than 1e-9 r0, r0 in m)
+    between ``before`` and ``history``, the contact histories of the previous and this step.
+    The contact radius (m) while every node sticks, None before contact.  The status of the
+    last friction pass would not do: a node that slid during the step ends it on or inside
+    the cone (the anchor trails it by exactly the cap)."""
+    if not np.any(history.anchored):
+        return None
+    if before is None:
+        return contact_radius
+    both = (history.anchored == 1) & (before.anchored == 1)
+    slid = both & (np.linalg.norm(history.anchor - before.anchor, axis=1) > 1e-9 * r0)
+    if not slid.any():
+        return contact_radius
+    return float(np.linalg.norm(x[nodes[slid], :2], axis=1).min())
+
+
+def meridian_profile(model: Model, state: State, r0: float, n_bins: int = 36) -> dict:
+    """The meridian of a balloon about the z axis against the reference polar angle α (rad)
+    from the pole, in ``n_bins`` bins over 0 ≤ α ≤ π/2 (reference sphere of radius ``r0``,
+    m): the meridional and hoop stretches λα, λβ (bin means over the triangles) and the
+    radius ρ (m) from the axis.  Keys alpha_rad, stretch_meridional, stretch_hoop, rho_m."""
+    x0 = model.mesh.vertices
+    t = model.mesh.triangles
+    c0 = x0[t].mean(1)
+    alpha_t = np.arccos(np.clip(c0[:, 2] / np.linalg.norm(c0, axis=1), -1, 1))
+    e_beta = np.stack([-c0[:, 1], c0[:, 0], np.zeros(len(c0))], 1)
+    e_beta /= np.maximum(np.linalg.norm(e_beta, axis=1, keepdims=True), 1e-300)
+    e_alpha = np.cross(e_beta, c0 / np.linalg.norm(c0, axis=1, keepdims=True))
+    lam_a = directional_stretches(model, state, e_alpha)
+    lam_b = directional_stretches(model, state, e_beta)
+    alpha_n = np.arccos(np.clip(x0[:, 2] / r0, -1, 1))
+    rho_n = np.linalg.norm(state.x[:, :2], axis=1)
+    edges = np.linspace(0, np.pi / 2, n_bins + 1)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    cols = {"alpha_rad": mid, "stretch_meridional": [], "stretch_hoop": [], "rho_m": []}
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sel_t = (alpha_t >= lo) & (alpha_t < hi)
+        cols["stretch_meridional"].append(lam_a[sel_t].mean() if sel_t.any() else np.nan)
+        cols["stretch_hoop"].append(lam_b[sel_t].mean() if sel_t.any() else np.nan)
+    order = np.argsort(alpha_n, kind="stable")
+    cols["rho_m"] = np.interp(mid, alpha_n[order], rho_n[order])
+    return {k: np.asarray(v, float) for k, v in cols.items()}

@@ -286,3 +286,49 @@ class PlatesProblem:
                 on_step(out[-1])
         return out
 
+
+def constant_pressure_reach(material, radius: float, thickness: float, stretch: float,
+                            start_gap: float = 0.0) -> dict | None:
+    """How far a plate can push the balloon with the pressure held at p_s = p(λ_s).
+
+    Under constant pressure the pressed equilibria deflate the balloon; the ODE reference
+    shows the branch from the free sphere λ_s ending at the next smaller free sphere λ2
+    with p(λ2) = p_s, touching the plates at d = r0 (λ_s − λ2) (+ ``start_gap``, m, between
+    plate and pole before the squeeze).  Returns {p_s (Pa), slope dp/dλ at λ_s (Pa),
+    lambda_min and p_min (Pa) of the free sphere's minimum past its limit point, lambda2,
+    reach_m (m)}; None when p(λ) < p_s all the way down to λ = 1 past the limit point (no
+    such λ2: the balloon deflates stably)."""
+    r0, h, ls = radius, thickness, stretch
+    lam = np.linspace(1.0 + 1e-6, ls, 20001)
+    pr = sphere_pressure(material, r0, h, lam)
+    ps = float(sphere_pressure(material, r0, h, ls))
+    above = np.flatnonzero(pr[:-1] - ps >= 0)
+    eps = 1e-4 * ls
+    slope = float((sphere_pressure(material, r0, h, ls + eps) - sphere_pressure(material, r0, h, ls - eps)) / (2 * eps))
+    top = int(np.argmax(pr))  # the limit point; the minimum lies beyond it
+    k = top + int(np.argmin(pr[top:]))
+    info = {"p_s": ps, "slope": slope, "lambda_min": float(lam[k]), "p_min": float(pr[k])}
+    if slope <= 0:  # the free balloon itself is unstable under constant pressure
+        info.update(lambda2=ls, reach_m=start_gap)
+        return info
+    if len(above) == 0:
+        return None
+    j = int(above[-1])  # p(λ) crosses p_s between lam[j] and lam[j+1]
+    l2 = float(lam[j] + (ps - pr[j]) * (lam[j + 1] - lam[j]) / (pr[j + 1] - pr[j]))
+    if ls - l2 < 1e-3:
+        return None
+    info.update(lambda2=l2, reach_m=start_gap + r0 * (ls - l2))
+    return info
+
+
+def describe_constant_pressure(info: dict, stretch: float, balloon: str = "balloon") -> str:
+    """Why a plate cannot push far under constant pressure, in words, from the ``info`` of
+    :func:`constant_pressure_reach` for the ``balloon`` (its name in the text) at ``stretch``."""
+    return (f"with the pressure held at its pre-squeeze value p_s = {info['p_s']:.1f} Pa, this "
+            f"{balloon} at stretch {stretch:g} sits {info['p_s'] - info['p_min']:.3g} Pa above the "
+            f"minimum of its free-sphere p(λ) curve ({info['p_min']:.1f} Pa at λ = {info['lambda_min']:.3f}; "
+            f"dp/dλ = {info['slope']:.3g} Pa at λ = {stretch:g}, (λ/p) dp/dλ = "
+            f"{stretch * info['slope'] / info['p_s']:.2g}): a near-neutral state. A plate push deflates it "
+            f"instead of loading it, and the pressed equilibria end at the smaller free sphere of the same pressure "
+            f"(λ = {info['lambda2']:.4f}), i.e. a plate displacement of {1e3 * info['reach_m']:.2f} mm; beyond it "
+            f"there is no stable equilibrium near the plates (the balloon would collapse to the small-stretch branch).")

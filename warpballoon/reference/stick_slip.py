@@ -40,7 +40,8 @@ when the pressure falls.
 
 Plate force F = p π ρ_eq² − 2π ρ_eq t1(π/2) (vertical equilibrium of the upper half; the
 friction is radial and cancels), which equals p π ρ_c² since the contact pressure is p.
-Units: m, Pa, N, m³, rad.
+:class:`PlatesReferences` traces the frictionless, no-slip and stick–slip references of one
+squeeze together and interpolates them in plate displacement.  Units: m, Pa, N, m³, rad.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, interp1d
 from scipy.optimize import brentq, fsolve
 
 from .plates import PlatesProblem, PlatesSolution, _nan_if_astray
@@ -553,3 +554,93 @@ class StickSlipPlates(PlatesProblem):
         if best[0] < 1e-10:
             return state_at(best[1])
         raise RuntimeError(f"stick–slip reference: the plate displacement was matched to {best[0]:.2g} m only")
+
+
+def reference_kind(mu: float) -> str:
+    """The ODE reference a run at friction ``mu`` is compared with: ``frictionless`` (μ = 0),
+    ``no_slip`` (μ = inf) or ``stick_slip``."""
+    return "frictionless" if mu == 0 else "no_slip" if np.isinf(mu) else "stick_slip"
+
+
+class PlatesReferences:
+    """The ODE references of a squeeze traced once and interpolated in plate displacement:
+    frictionless, no slip (the bounds of every finite μ) and the stick–slip march of each
+    finite μ in ``frictions``, as far as ``max_displacement`` (m) goes.
+
+    The ODE counts the displacement from first touch; a plate that starts ``start_gap`` (m)
+    above the pole touches after that much travel, so every look-up is shifted by it (no
+    reference before touch).  ``exact_at``: plate displacements (m, with the gap) where the
+    stick–slip states are solved at the displacement itself, not taken from the nearest
+    step (the meridian profiles).  ``on_step(total)`` is called after each solution with the
+    number of solutions planned so far (it grows once the march's reach is known).  A
+    stick–slip march that fails is left out; ``failed`` holds {μ: why}.
+    """
+
+    STICK_SLIP_STEPS = 120  # the march's contact-angle steps per 0.9 rad
+
+    def __init__(self, material, radius: float, thickness: float, stretch: float, frictions,
+                 max_displacement: float, *, gas: str = "isothermal", gamma: float = 1.4, ambient: float = 0.0,
+                 start_gap: float = 0.0, exact_at=(), on_step=None):
+        kw = dict(gas=gas, gamma=gamma, ambient=ambient)
+        prob = PlatesProblem(material, radius, thickness, stretch, **kw)
+        self.offset = float(start_gap)
+        self.curves, self.exact, self.failed = {}, {}, {}
+        finite = sorted({m for m in frictions if 0 < m < np.inf})
+        no_slip = any(m > 0 for m in frictions)
+        angles = np.linspace(0.0, 1.0, 26)
+        planned = [len(angles) + (90 if no_slip else 0)]
+        tick = (lambda s: on_step(planned[0])) if on_step is not None else None
+        self.curves["frictionless"] = prob.frictionless(angles, on_step=tick)
+        if no_slip:
+            self.curves["no_slip"] = prob.no_slip(angle_max=0.9, n_steps=90, on_step=tick)
+        # the march costs ~0.2 s a step: trace it as far as the squeeze goes (the contact
+        # angle of the frictionless curve at the last displacement, with a margin)
+        reach = np.interp(max_displacement - self.offset, self.displacements("frictionless") - self.offset, angles)
+        angle_max = float(min(0.9, reach + 0.1))
+        steps = max(30, round(self.STICK_SLIP_STEPS * angle_max / 0.9))
+        planned[0] += steps * len(finite)
+        for mu in finite:
+            ss = StickSlipPlates(material, radius, thickness, stretch, mu, **kw)
+            try:
+                self.curves[("stick_slip", mu)] = ss.curve(angle_max=angle_max, n_steps=steps, on_step=tick)
+                wanted = [d - self.offset for d in exact_at if d > self.offset]
+                self.exact[("stick_slip", mu)] = dict(zip(wanted, ss.at(wanted))) if wanted else {}
+            except (RuntimeError, ValueError) as exc:
+                self.curves.pop(("stick_slip", mu), None)
+                self.failed[mu] = str(exc)
+
+    def for_run(self, mu: float) -> dict:
+        """{column label: curve key} of the references a run at friction ``mu`` reports."""
+        keys = {"frictionless": "frictionless", "no_slip": "no_slip", "stick_slip": ("stick_slip", mu)}
+        return {label: key for label, key in keys.items() if key in self.curves}
+
+    def displacements(self, key) -> np.ndarray:
+        """The plate displacements (m, with the start gap) of the reference solutions of ``key``."""
+        return np.array([s.plate_displacement for s in self.curves[key]]) + self.offset
+
+    def at(self, key, displacement: float) -> dict:
+        """plate_force (N), contact_radius, equator_radius (m), pressure (Pa), volume (m³)
+        and, for a stick–slip key, front_radius (m) at the plate ``displacement`` (m); nan
+        outside the traced range."""
+        sols = self.curves[key]
+        d = self.displacements(key)
+        names = ["plate_force", "contact_radius", "equator_radius", "pressure", "volume"]
+        if isinstance(key, tuple):
+            names.append("front_radius")
+        out = {}
+        for name in names:
+            v = np.array([getattr(s, name) for s in sols])
+            # the front jumps where the slip starts or reaches the pole: a cubic would ring there
+            kind = "linear" if name == "front_radius" else "cubic"
+            out[name] = float(interp1d(d, v, kind=kind)(displacement)) if d[0] <= displacement <= d[-1] \
+                else np.nan
+        return out
+
+    def profile(self, key, displacement: float) -> dict:
+        """The meridian profile (:attr:`PlatesSolution.profile`) at the plate ``displacement``
+        (m): the exact state where one was solved there, else the nearest traced one."""
+        exact = self.exact.get(key, {})
+        for d, sol in exact.items():
+            if abs(d + self.offset - displacement) < 1e-12:
+                return sol.profile
+        return self.curves[key][int(np.argmin(np.abs(self.displacements(key) - displacement)))].profile
