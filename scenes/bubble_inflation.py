@@ -21,16 +21,14 @@ import numpy as np
 from tqdm import tqdm
 
 from warpballoon import observables as obs
-from warpballoon.io import ObservablesCSV, Recorder, read_time_series
-from warpballoon.loads import ControlVolumeGas, GaugeGas
+from warpballoon.io import ObservablesCSV, Recorder
 from warpballoon.materials import MAX_OGDEN_TERMS, Material, make_material
-from warpballoon.plots import plot_curves, plot_panels, render_surface
+from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference.clamped_disk import DiskCurve
-from warpballoon.studies.seed002 import compare_dynamic, compare_quasi_static, dynamic_report, quasi_static_report
+from warpballoon.studies.seed002 import (DynamicFigures, check_dynamic, compare_quasi_static, dynamic_inflation,
+                                         dynamic_report, dynamic_summary, quasi_static_report)
 from warpballoon.scene import Param, ignored, length, script_main
-from warpballoon.model import Control, State
 from warpballoon.setups import clamped_disk_model, dome_guess, inflation
-from warpballoon.solvers.dynamics import EnergyLedger, explicit_run, stable_time_step, verlet_init
 from warpballoon.solvers.loadstep import continuation
 
 NAME = "bubble_inflation"
@@ -271,212 +269,30 @@ def inflate(p: dict, material, csv_writer, out: Path, progress: bool, case: str)
 
 # --- dynamic modes ------------------------------------------------------------------------
 
-TABLE_COLUMNS = {"pressure_table": "pressure_Pa", "flow_table": "mass_flow_kg_s"}
-
-
-def read_table(path: str, key: str) -> tuple[np.ndarray, np.ndarray]:
-    """(time_s, values) of a ``pressure_table`` or ``flow_table`` (flows >= 0)."""
-    t, v = read_time_series(path, TABLE_COLUMNS[key], key)
-    if key == "flow_table" and np.any(v < 0):
-        raise ValueError(f"{key} = {path!r}: {TABLE_COLUMNS[key]} must be >= 0 (no outflow), got {v.min():g}")
-    return t, v
-
-
-def check_dynamic(p: dict) -> None:
-    """The dynamic modes' parameters (called by :func:`check`)."""
-    for key in ("density", "duration", "rise_time", "gas_temperature", "ambient_pressure", "chamber_volume",
-                "output_dt"):
-        if _finite(key, p[key]) <= 0:
-            raise ValueError(f"{key} must be positive, got {p[key]}")
-    for key in ("damping", "mass_flow"):
-        if _finite(key, p[key]) < 0:
-            raise ValueError(f"{key} must be >= 0, got {p[key]}")
-    if _finite("instability_margin", p["instability_margin"]) < 0:
-        raise ValueError(f"instability_margin must be >= 0, got {p['instability_margin']}")
-    if not 0.0 < _finite("dt_safety", p["dt_safety"]) <= 1.0:
-        raise ValueError(f"dt_safety must be in (0, 1], got {p['dt_safety']}")
-    if _finite("gamma", p["gamma"]) <= 1.0:
-        raise ValueError(f"gamma must exceed 1, got {p['gamma']}")
-    if _finite("burst_stretch", p["burst_stretch"]) <= 1.0:
-        raise ValueError(f"burst_stretch must exceed 1, got {p['burst_stretch']}")
-    if p["gas_law"] not in ("adiabatic", "isothermal"):
-        raise ValueError(f"gas_law must be 'adiabatic' or 'isothermal', got {p['gas_law']!r}")
-    for key in TABLE_COLUMNS:
-        if not isinstance(p[key], str):
-            raise ValueError(f"{key} must be a file name, got {p[key]!r}")
-        if p[key]:
-            read_table(p[key], key)
-
-
-def pressure_history(p: dict):
-    """p(t) in Pa: the table's, or the smooth ramp to max_pressure over rise_time."""
-    if p["pressure_table"]:
-        t, v = read_table(p["pressure_table"], "pressure_table")
-        return lambda s: float(np.interp(s, t, v))
-    pmax, rise = float(p["max_pressure"]), float(p["rise_time"])
-    return lambda s: pmax * 0.5 * (1.0 - math.cos(math.pi * min(s / rise, 1.0)))
-
-
-def mass_flow(p: dict):
-    """ṁ(t) in kg/s: the table's or the constant."""
-    if p["flow_table"]:
-        t, v = read_table(p["flow_table"], "flow_table")
-        return lambda s: float(np.interp(s, t, v))
-    return float(p["mass_flow"])
-
-
-def simulate(p: dict, material: Material, mode: str, csv_writer, out: Path | None, progress: bool, case: str,
-             ref: DiskCurve | None = None) -> dict:
-    """One explicit run (``mode`` pressure_history or flow); returns its rows and records.
-
-    Written every ``output_dt``: time, pressure (gauge), pole height, volume, gas mass,
-    kinetic, strain and dissipated energy and the work in (whole sheet, J).  ``ref`` (the
-    ODE curve) gives the instability test."""
-    model = clamped_disk_model(p["radius"], p["thickness"], material, p["n_rings"], density=float(p["density"]))
-    step_info = stable_time_step(model, float(p["dt_safety"]))
-    # the largest dt below the stable one that divides output_dt: written steps at k·output_dt
-    every = max(1, int(math.ceil(float(p["output_dt"]) / step_info["dt_s"] - 1e-9)))
-    dt = float(p["output_dt"]) / every
-    step_info["dt_s"] = dt
-    n_steps = int(math.ceil(float(p["duration"]) / dt - 1e-9))
-    recorder = Recorder(csv_writer, model, vtu=out / case if (p["vtu"] and out is not None) else None, progress=False)
-    pole = model.mesh.node_sets["pole"][0]
-    state = model.initial_state()
-    gas = p_of_t = None
-    if mode == "flow":
-        gas = GaugeGas(ControlVolumeGas(mass_flow(p), float(p["gas_temperature"]), p["gas_law"], float(p["gamma"]),
-                                        volume_factor=4.0), float(p["ambient_pressure"]),
-                       float(p["chamber_volume"])).fill(state.volume)
-        s = verlet_init(model, state, Control(), gas)
-    else:
-        p_of_t = pressure_history(p)
-        s = verlet_init(model, state, Control(pressure=p_of_t(0.0)))
-    ledger = EnergyLedger(model, float(p["damping"]), scale=4.0)
-    if ref is not None and ref.top is not None:
-        h_top = ref.top.pole_height
-        h_dense, p_dense = ref.dense(2000)
-    else:
-        h_top = None
-    margin = float(p["instability_margin"])
-    rows, watch = [], {"unstable": None, "stop": "duration"}
-
-    def row_of(k, x, vel, vol, pressure):
-        st = State(x=x, v=vel, pressure=pressure, volume=vol)
-        energy = float(s.e.numpy()[0])
-        lam1 = float(np.max(obs.stretches(model, st)[:, 0]))
-        kin = ledger.kinetic(vel)
-        strain = 4.0 * (energy + pressure * vol)
-        return st, {"case": case, "mode": mode, "step": k, "time_s": s.time, "pressure_Pa": pressure,
-                    "pole_height_m": float(x[pole, 2]), "volume_m3": 4.0 * vol,
-                    "gas_mass_kg": gas.gas.mass if gas is not None else None,
-                    "gas_temperature_K": gas.gas.temperature if gas is not None else None,
-                    "kinetic_energy_J": kin, "strain_energy_J": strain, "work_in_J": ledger.work_in,
-                    "dissipated_J": ledger.dissipated,
-                    "energy_balance_J": ledger.work_in - strain - kin - ledger.dissipated,
-                    "stretch": lam1}
-
-    def on_step(f) -> bool:
-        written = f.k % every == 0 or f.k == n_steps
-        x = f.positions() if (written or not f.finite or h_top is not None) else None
-        if x is not None and f.finite and watch["unstable"] is None and h_top is not None:
-            h = float(x[pole, 2])
-            if h > h_top and f.pressure > (1.0 + margin) * float(np.interp(h, h_dense, p_dense)):
-                watch["unstable"] = {"time_s": f.time, "pressure_Pa": f.pressure, "pole_height_m": h}
-        if not f.finite:
-            watch["stop"] = "diverged (non-finite state)"
-            watch["unstable"] = watch["unstable"] or {"time_s": f.time, "pressure_Pa": f.pressure,
-                                                      "pole_height_m": None}
-            return True
-        # a runaway bursts within a few written steps
-        burst = watch["unstable"] is not None and x is not None and \
-            float(np.max(obs.stretches(model, State(x=x, v=f.v))[:, 0])) > float(p["burst_stretch"])
-        if written or burst:
-            st, row = row_of(f.k, x, f.v, f.volume, f.pressure)
-            recorder.write(row, st)
-            rows.append(row)
-            bar.update(every)
-            if row["stretch"] > float(p["burst_stretch"]):
-                watch["stop"] = f"burst (largest principal stretch {row['stretch']:.3g} > {p['burst_stretch']:g})"
-                return True
-        return False
-
-    st, row = row_of(0, s.x.numpy(), s.v.numpy().copy(), model.pressure.volume(s.x), float(s.control.pressure))
-    recorder.write(row, st)
-    rows.append(row)
-    t_wall = time.perf_counter()
-    bar = tqdm(total=n_steps, desc=f"{NAME} {case} {mode}", disable=not progress, leave=False, mininterval=0.5)
-    try:
-        end = explicit_run(model, s, dt, n_steps, on_step, float(p["damping"]), pressure_at=p_of_t, gas=gas,
-                            ledger=ledger)
-    finally:
-        bar.close()
-        recorder.close()
-        if recorder.vtu is not None:
-            recorder.vtu.retime([r["time_s"] for r in rows])
-    t_wall = time.perf_counter() - t_wall
-    last = rows[-1]
-    work = last["work_in_J"]
-    return {"model": model, "rows": rows, "unstable": watch["unstable"], "stop": watch["stop"], "dt_s": dt,
-            "time_step": step_info, "steps": end.k, "triangles": 4 * model.mesh.n_triangles, "wall_time_s": t_wall,
-            "energy_balance_error": abs(last["energy_balance_J"]) / work if work > 0 else None,
-            "max_energy_balance_error": (max(abs(r["energy_balance_J"]) for r in rows) / max(r["work_in_J"] for r in rows)
-                                         if work > 0 else None),
-            "final": State(x=s.x.numpy(), v=end.v, pressure=end.pressure, volume=end.volume)}
-
-
 def run_dynamic(p: dict, out: Path, progress: bool = True) -> dict:
     t0 = time.perf_counter()
     modes = ("flow", "pressure_history") if p["control"] == "both" else (p["control"],)
-    cases_, report, panels, pv_curves = {}, [], [], []
+    cases_, report, figures = {}, [], DynamicFigures()
     csv_writer = ObservablesCSV(out / "observables.csv")
     try:
         for n, (case, label, material) in enumerate(cases(p)):
             ref = reference_curve(material, p, progress, case)
-            h_ref, p_ref = ref.dense()
-            pv_curves.append({"x": h_ref, "y": p_ref, "label": f"ODE, {label}", "color": f"C{n % 10}", "lw": 5.0,
-                              "alpha": 0.3})
-            panel = {"title": label, "curves": []}
+            figures.reference(ref, label)
             for j, mode in enumerate(modes):
                 key = case if len(modes) == 1 else f"{case}_{mode}"
-                res = simulate(p, material, mode, csv_writer, out, progress, key, ref)
-                c = compare_dynamic(res["rows"], ref)
-                rows = res["rows"]
-                c.update(label=label, mode=mode, unstable=res["unstable"], stop=res["stop"],
-                         time_step=res["time_step"], dt_s=res["dt_s"], steps=res["steps"],
-                         triangles=res["triangles"], simulation_wall_time_s=res["wall_time_s"],
-                         steps_per_s=res["steps"] / max(res["wall_time_s"], 1e-12),
-                         end_time_s=rows[-1]["time_s"], energy_balance_error=res["energy_balance_error"],
-                         max_energy_balance_error=res["max_energy_balance_error"],
-                         work_in_J=rows[-1]["work_in_J"], dissipated_J=rows[-1]["dissipated_J"])
-                cases_[key] = c
-                report.append(dynamic_report(case, mode, res, c))
-                style = "-" if mode == "flow" else "--"
-                name = "gas source (control volume)" if mode == "flow" else "pressure history"
-                panel["curves"].append({"x": [r["time_s"] for r in rows], "y": [r["pole_height_m"] for r in rows],
-                                        "label": name, "color": f"C{j}", "linestyle": style,
-                                        "marker_at": None if res["unstable"] is None else
-                                        (res["unstable"]["time_s"], res["unstable"]["pole_height_m"])})
-                pv_curves.append({"x": [r["pole_height_m"] for r in rows], "y": [r["pressure_Pa"] for r in rows],
-                                  "label": f"{name}, {label}", "color": f"C{n % 10}", "linestyle": style,
-                                  "lw": 1.2, "marker_at": None if res["unstable"] is None else
-                                  (res["unstable"]["pole_height_m"], res["unstable"]["pressure_Pa"])})
+                res = dynamic_inflation(p, material, mode, csv_writer, out, progress, key, ref)
+                cases_[key] = dynamic_summary(res, ref, label, mode)
+                report.append(dynamic_report(case, mode, res, cases_[key]))
+                figures.run(res, label, mode)
                 if n == 0 and j == len(modes) - 1:
-                    fin = res["final"]
+                    fin, rows = res["final"], res["rows"]
                     render_surface(out / "final_shape.png", fin.x, res["model"].mesh.triangles,
                                    obs.stretches(res["model"], fin)[:, 0], "stretch_1", mirror=(True, True, False),
                                    title=f"Clamped disk, {label}, {mode}, t = {rows[-1]['time_s']:.3f} s",
                                    bar_label="largest principal stretch λ1 [-]")
-            if ref.top is not None:
-                panel["hlines"] = [(ref.top.pole_height, "height at the ODE pressure maximum")]
-            panels.append(panel)
     finally:
         csv_writer.close()
-    plot_panels(out / "pole_height_vs_time.png", panels, "time [s]", "pole height [m]",
-                "Pole height against time (cf. seed 002 Figs. 7-8)")
-    plot_panels(out / "pressure_vs_pole_height.png",
-                [{"title": "", "curves": pv_curves, "legend_below": True,
-                  "ylim": (0.0, 1.25 * max(max(c["y"]) for c in pv_curves))}],
-                "pole height [m]", "pressure [Pa]", "Dynamic runs (thin) over the quasi-static ODE curve (thick, pale)")
+    figures.write(out)
     unstable = {k: c["unstable"] for k, c in cases_.items() if c["unstable"] is not None}
     return {"cases": cases_, "report": report, "unstable": unstable or None,
             "total_wall_time_s": time.perf_counter() - t0}

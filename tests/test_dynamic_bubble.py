@@ -11,6 +11,8 @@ import pytest
 from warpballoon.io import ObservablesCSV
 from warpballoon.materials import NeoHookean
 from warpballoon.reference.clamped_disk import DiskCurve
+from warpballoon.solvers.dynamics import EnergyLedger
+from warpballoon.studies import seed002
 from warpballoon.studies.seed002 import compare_dynamic
 from warpballoon.scene import execute, resolve
 
@@ -30,7 +32,7 @@ def simulate(bubble, tmp_path, c10, ref=None, **over):
     bubble.check(p)
     csv = ObservablesCSV(tmp_path / f"o_{len(list(tmp_path.iterdir()))}.csv")
     try:
-        return bubble.simulate(p, NeoHookean(c10), p["control"], csv, None, False, "t", ref)
+        return seed002.dynamic_inflation(p, NeoHookean(c10), p["control"], csv, None, False, "t", ref)
     finally:
         csv.close()
 
@@ -260,7 +262,7 @@ def test_tables_drive_the_run(bubble, tmp_path):
     """A measured pressure history and a flow table give the same run as the equivalent
     ramp / constant flow."""
     p = resolve(bubble.PARAMETERS, {"max_pressure": 8000.0, "rise_time": 0.1})
-    ramp = bubble.pressure_history(p)
+    ramp = seed002.pressure_history(p)
     t = np.linspace(0.0, 0.1, 201)
     f = _table(tmp_path / "p.csv", "time_s,pressure_Pa", [(a, ramp(a)) for a in t])
     a = simulate(bubble, tmp_path, 115590.0, control="pressure_history", pressure_table=f, duration=0.05, n_rings=5)
@@ -280,13 +282,13 @@ def test_the_ledger_sees_the_velocities_at_both_ends_of_each_step(bubble, tmp_pa
     ledger must get the start and end velocities as distinct arrays, not one array twice
     (the damping loss would then be dt·c·Σ m v1² instead of (dt/4) c Σ m |v0 + v1|²)."""
     seen = []
-    real = bubble.EnergyLedger.step
+    real = EnergyLedger.step
 
     def step(self, dt, p0, p1, v0, v1, vel0, vel1):
         seen.append(not np.shares_memory(vel0, vel1) and not np.array_equal(vel0, vel1))
         return real(self, dt, p0, p1, v0, v1, vel0, vel1)
 
-    monkeypatch.setattr(bubble.EnergyLedger, "step", step)
+    monkeypatch.setattr(EnergyLedger, "step", step)
     simulate(bubble, tmp_path, 115590.0, control="pressure_history", max_pressure=4000.0, rise_time=0.02,
              duration=0.01, damping=30.0)
     assert len(seen) > 10 and all(seen[1:])
