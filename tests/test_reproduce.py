@@ -63,3 +63,20 @@ def test_seed002_verdicts_follow_the_runs():
     bad = summary({**good["cases"], "c10_105010_flow": dyn("soft", runaway)})
     found = seed002.claims({"dynamic/control=both": bad}, None)
     assert [c.verdict for c in found] == ["not reproducible", "reproduced", "differs"]
+
+
+def test_seed000_table2_verdicts_read_the_runs_tables(tmp_path):
+    from warpballoon.scenes import load_scene
+    from warpballoon.scene import resolve
+    from warpballoon.studies import seed000
+
+    folder = tmp_path / "table2" / "gas=isothermal"
+    folder.mkdir(parents=True)
+    lines = ["plate_displacement_m,friction,l_over_r0,reference_l_over_r0"]
+    lines += [f"{d},0,{th + 0.01 if d == 0.0425 else th - 0.1},{th - 0.1}"
+              for d, (th, _) in seed000.PAPER_TABLE2.items()]
+    (folder / "table2.csv").write_text("\n".join(lines) + "\n")
+    p = resolve(load_scene("balloon_between_plates").PARAMETERS, {})
+    found = seed000.claims({"table2/gas=isothermal": {"parameters": p}}, tmp_path)
+    assert [c.verdict for c in found] == ["differs", "differs", "reproduced", "not reproducible"]
+    assert "a fixed gas volume: 2.020" in found[0].ours  # the ODE bound of docs/seed000.md

@@ -1,11 +1,13 @@
 """Seed 000 (a balloon pressed between two plates): the paper's Table 2 and the loads of its
 meridian profiles (Figs. 4, 5), the ODE references of a squeeze
 (:class:`warpballoon.reference.PlatesReferences`) and a run's curves and profiles against
-them, and the summary of runs at several friction coefficients.  ``p`` is the plates
+them, the summary of runs at several friction coefficients, and the paper's reproduction
+(:func:`plan`, :func:`claims`).  ``p`` is the plates
 scene's parameters; lengths in m, forces in N, pressures in Pa.  Findings: docs/seed000.md."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +19,7 @@ from ..papers import cite
 from ..plots import plot_curves
 from ..reference.stick_slip import PlatesReferences, reference_kind
 from ..scene import caution, check_accuracy
+from .plan import Claim, Sweep
 
 PAPER_TABLE2 = {0.0063: (2.05, 2.08), 0.0213: (2.18, 2.25), 0.0425: (2.34, 2.50)}  # d (m): l/r0 theory, experiment
 QUANTITIES = (("plate_force", "N"), ("contact_radius", "m"), ("equator_radius", "m"), ("pressure", "Pa"))
@@ -187,3 +190,64 @@ def profile_figures(out: Path, p: dict, results: list[dict], refs) -> None:
         panels = [{"ylabel": "meridian stretch λα", "curves": stretch}, {"ylabel": "ρ / r0", "curves": radius}]
         plot_side_by_side(out / f"profiles_{100 * dp:.2f}cm.png", panels, "reference polar angle α [rad]",
                           f"Meridian profiles at plate displacement {100 * dp:.2f} cm\n{cite('000', 'Figs. 4, 5')}")
+
+
+# --- the reproduction (warpballoon reproduce seed000) ----------------------------------------
+
+def plan(quick: bool) -> list[Sweep]:
+    """Table 2 with the gases a sealed balloon may hold (isothermal, adiabatic: the paper
+    does not say) at the two ends of friction (0, no slip: it does not say either), and
+    the stiffest gas of all, a fixed volume (γ = inf), which bounds what any gas reaches."""
+    sets = ["friction=0,inf", "vtu=false"] + (["n=16"] if quick else [])
+    return [Sweep("table2", "balloon_between_plates", ["gas=isothermal,adiabatic"], sets)]
+
+
+def fixed_volume_bound(p: dict) -> dict:
+    """l/r0 at the Table 2 loads of the frictionless ODE with a fixed gas volume (γ = inf),
+    for the balloon of the plates scene's parameters ``p``."""
+    from scipy.interpolate import CubicSpline
+
+    from ..materials import make_material
+    from ..reference import PlatesProblem
+
+    mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
+    sols = PlatesProblem(mat, p["radius"], p["thickness"], p["stretch"], gas="adiabatic",
+                         gamma=math.inf).frictionless(np.linspace(0.0, 1.0, 21))
+    rho = CubicSpline([s.plate_displacement for s in sols], [s.equator_radius for s in sols])
+    return {d: float(rho(d)) / p["radius"] - 1.0 for d in PAPER_TABLE2}
+
+
+def _table2_rows(out: Path, runs: dict, sweep: str) -> list[dict]:
+    import csv
+
+    rows = []
+    for name in sorted(k for k in runs if k.startswith(sweep + "/")):
+        with open(Path(out) / name / "table2.csv", newline="") as fh:
+            rows += [{**r, "run": name} for r in csv.DictReader(fh)]
+    return rows
+
+
+def claims(runs: dict[str, dict], out) -> list[Claim]:
+    rows = _table2_rows(out, runs, "table2")
+    if not rows:
+        return [Claim("Table 2", "maximum equator displacement l/r0", "2.05 / 2.18 / 2.34", "no run finished",
+                      "not reproducible", "the runs failed")]
+    found, bound = [], fixed_volume_bound(runs[rows[0]["run"]]["parameters"])
+    for d, (theory, experiment) in PAPER_TABLE2.items():
+        at = [r for r in rows if abs(float(r["plate_displacement_m"]) - d) < 1e-9]
+        fe = [float(r["l_over_r0"]) for r in at]
+        ode = [float(r["reference_l_over_r0"]) for r in at]
+        top = bound[d]
+        found.append(Claim(
+            "Table 2", f"l/r0 at a plate displacement of {100 * d:.2f} cm", f"theory {theory:.2f}, experiment "
+            f"{experiment:.2f}", f"FE {min(fe):.3f} … {max(fe):.3f}, ODE {min(ode):.3f} … {max(ode):.3f} "
+            f"(isothermal / adiabatic gas, friction 0 / no slip); a fixed gas volume: {top:.3f}",
+            "differs" if max(fe) < theory else "reproduced",
+            f"below the theory row by {100 * (1 - max(fe) / theory):.1f} %: even a fixed gas volume, the stiffest gas "
+            f"a sealed balloon can hold, stays under it (docs/seed000.md)" if max(fe) < theory else ""))
+    found.append(Claim("Figs. 4-5", "meridian stretch at a 60° contact angle for several friction coefficients: the "
+                       "curves cross in a small interval; friction makes a dividing point at the contact edge",
+                       "α ≈ 1.05 rad", "not run", "not reproducible",
+                       "not yet: the finite-friction runs at a 60° contact angle and their load-step convergence "
+                       "are open work (the stick-slip reference exists: reference.StickSlipPlates)"))
+    return found
