@@ -42,7 +42,7 @@ def main() -> None:
     for n in FIT:  # the perturbed pre-stretches are solved (and cached) outside the timing too
         v = sc.parameter_value(p, n)
         for s in (1.0, -1.0):
-            sc.prestretched_tissue(sc._tissue_key({**p, n: v * (1 + s * 1e-4)}))
+            sc.prestretched({**p, n: v * (1 + s * 1e-4)})
     t = time.perf_counter()
     sc.simulate_sensors(p, pressures, FIT)
     gradient_s = time.perf_counter() - t

@@ -6,7 +6,9 @@ import json
 import numpy as np
 import pytest
 
+from warpballoon import vessel
 from warpballoon.scene import execute, resolve
+from warpballoon.studies import seed001
 
 import warpballoon.scenes.catheter_wrinkled_lumen as cwl
 
@@ -83,7 +85,8 @@ def test_compliant_round_lumen_balances_balloon_and_wall(tmp_path):
             "growth=1.3", "fine_step=50", "render_at=100"]
     execute(cwl, sets, tmp_path, progress=False)
     p = resolve(cwl.PARAMETERS, sets)
-    mat, r0, law = Ogden(p["mu"], p["alpha"]), cwl.balloon_radius(p), cwl.wall_law(p)
+    law = vessel.wall_law(seed001.tissue_wall(p), p["mean_radius"], p["wall_law"])
+    mat, r0 = Ogden(p["mu"], p["alpha"]), seed001.balloon_radius(p)
     rows = [r for r in _rows(tmp_path / "observables.csv") if r["pressure_Pa"] >= 100]
     assert rows[-1]["perimeter_m"] > 1.5 * 2 * np.pi * p["mean_radius"]  # the wall gave way a lot
     for r in rows:
@@ -127,6 +130,6 @@ def test_any_wrinkle_count_runs_on_the_half_wrinkle_sector(tmp_path):
     rows = _rows(tmp_path / "observables.csv")
     assert s["status"] == "ok" and s["max_baf"] > 1.0 and 0.0 < s["max_ccf"] <= 1.0
     p = resolve(cwl.PARAMETERS, ["wrinkles=6"])
-    assert cwl.copies(p) == 12 and cwl.sector_elements(p) == 96 // 3  # 30° of the 90° density
+    assert seed001.copies(p) == 12 and seed001.sector_elements(p) == 96 // 3  # 30° of the 90° density
     whole = rows[-1]["perimeter_m"]
     assert whole == pytest.approx(2 * np.pi * rows[-1]["min_contact_radius_m"] * rows[-1]["baf"], rel=1e-3)

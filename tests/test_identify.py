@@ -6,11 +6,12 @@ import json
 import numpy as np
 import pytest
 
+import warpballoon.scenes.catheter_wrinkled_lumen as sc
 from warpballoon.cli import main
 from warpballoon.identify import Measurement, add_noise, read_sensors
+from warpballoon.materials import URETHRA_WALLS
 from warpballoon.scene import BadInput, resolve
-
-sc = pytest.importorskip("warpballoon.scenes.catheter_wrinkled_lumen")
+from warpballoon.studies.seed001 import sector_elements, tissue_wall
 
 # a coarse continuum case: 8 balloon elements on the half wrinkle, 2 + 6 tissue elements
 COARSE = {"tissue": "continuum", "n_theta": "48", "tissue_dense_elements": "2", "tissue_loose_elements": "6",
@@ -33,9 +34,9 @@ def data(tmp_path_factory):
 
 
 def test_tissue_constants_override_the_set_with_the_loose_ratio():
-    base = sc.tissue_layers(coarse())
-    assert base == sc.URETHRA_WALLS["average"]
-    wall = sc.tissue_layers(coarse(tissue_c=5000.0, tissue_k2=0.3))
+    base = tissue_wall(coarse())
+    assert base == URETHRA_WALLS["average"]
+    wall = tissue_wall(coarse(tissue_c=5000.0, tissue_k2=0.3))
     assert wall.dense.c == 5000.0 and wall.dense.k1 == base.dense.k1 and wall.dense.k2 == 0.3
     assert wall.loose.c == pytest.approx(5000.0 / 208.0) and wall.loose.k1 == pytest.approx(base.dense.k1 / 208.0)
     assert wall.loose.k2 == 0.3
@@ -137,7 +138,7 @@ def test_identify_recovers_the_dense_layer_stiffness_from_a_scene_run(tmp_path, 
     meas = read_sensors(data / "sensors.csv", *sc.sensor_columns(coarse()))
     assert meas.loaded.sum() == 4
     out = tmp_path / "fit"
-    true_c = sc.URETHRA_WALLS["average"].dense.c
+    true_c = URETHRA_WALLS["average"].dense.c
     assert main(["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
                  "--set", f"tissue_c={0.5 * true_c}", "--out", str(out), "--no-progress"] + SETS) == 0
     assert "identified: tissue_c " in capsys.readouterr().out  # --no-progress keeps the result line
@@ -163,7 +164,7 @@ def test_read_sensors_rejects_a_file_without_loaded_rows(tmp_path):
 
 
 def test_a_fit_cut_off_by_max_runs_says_not_converged_and_keeps_its_best_point(tmp_path, data, capsys):
-    true_c = sc.URETHRA_WALLS["average"].dense.c
+    true_c = URETHRA_WALLS["average"].dense.c
     out = tmp_path / "fit"
     assert main(["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
                  "--set", f"tissue_c={0.5 * true_c}", "--out", str(out), "--no-progress", "--max-runs", "2"]
@@ -208,7 +209,7 @@ def test_enumeration_picks_the_wrinkle_count_and_the_scan_profiles_the_amplitude
     keeps 12; a scan of aspect (tissue_c fitted at each value) starts the full fit near the
     truth, which it then recovers."""
     base = ["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--no-progress"]
-    true_c = sc.URETHRA_WALLS["average"].dense.c
+    true_c = URETHRA_WALLS["average"].dense.c
     sets_no_wrinkles = [s for s in SETS if "wrinkles" not in s]
     assert main(base + ["--fit", "tissue_c", "--enumerate", "wrinkles=10,12", "--set", f"tissue_c={0.7 * true_c}",
                         "--out", str(tmp_path / "enum"), "--max-runs", "8"] + sets_no_wrinkles) == 0
@@ -235,9 +236,9 @@ def test_prestretch_of_a_soft_matrix_with_stiff_fibres_converges():
 
     p = resolve(sc.PARAMETERS, {"tissue": "continuum", "tissue_c": "400", "tissue_k1": "3969.31",
                                 "tissue_k2": "0.25", "aspect": "5e-5"})
-    wall = dataclasses.replace(sc.tissue_layers(p), inner_radius=p["mean_radius"])
+    wall = dataclasses.replace(tissue_wall(p), inner_radius=p["mean_radius"])
     tm = solid.tissue_sector(p["mean_radius"], p["aspect"], 12, p["dense_thickness"], p["outer_radius"],
-                             sc.sector_elements(p), 4, 12)
+                             sector_elements(p), 4, 12)
     with pytest.raises(RuntimeError, match="did not converge"):
         vessel.prestretch(tm, wall, max_cutbacks=0)
     st = vessel.prestretch(tm, wall)

@@ -74,3 +74,21 @@ def test_cross_sections_tick_labels_collide_with_nothing(tmp_path, monkeypatch, 
     render_cross_sections(tmp_path / "cross_sections.png", sections, angle, "title")
     assert (tmp_path / "cross_sections.png").stat().st_size > 10_000
     assert found["collisions"] == []
+
+
+def test_panels_take_their_own_y_labels_and_open_markers(tmp_path, monkeypatch):
+    from warpballoon.plots import plot_panels
+
+    found = {}
+    real = matplotlib.figure.Figure.savefig
+
+    def savefig(fig, path, *a, **k):
+        real(fig, path, *a, **k)
+        found["axes"] = [ax for ax in fig.axes if ax.get_visible()]
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
+    curve = {"x": [0.5, 1.0], "y": [1.3, 1.2], "label": "a", "marker": "s", "mfc": "none"}
+    plot_panels(tmp_path / "p.png", [{"ylabel": "max BAF", "curves": [curve]}, {"curves": [curve]}], "x [µm]", "shared")
+    assert [ax.get_ylabel() for ax in found["axes"]] == ["max BAF", "shared"]
+    line = found["axes"][0].get_lines()[0]
+    assert line.get_marker() == "s" and line.get_markerfacecolor() == "none"

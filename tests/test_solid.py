@@ -17,6 +17,7 @@ from warpballoon.model import Body, Control, Model
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.reference.hgo import prestretched_lumen_radius, tube_pressure
 from warpballoon.solvers.loadstep import continuation
+from warpballoon.studies import seed001
 
 W = URETHRA_AVERAGE
 PDMS = Ogden((0.291e6, 3.4e3, 2.01e-5, -1.15e4), (2.17, 9.06, 34.3, -5.4))
@@ -197,7 +198,7 @@ def test_continuum_round_lumen_any_wrinkle_count_is_accepted():
     cwl.check(p)
     p = p | {"aspect": 0.1e-3, "wrinkles": 5}
     cwl.check(p)
-    assert cwl.copies(p) == 10 and cwl.sector_elements(p) == round(96 * 2 / 5)
+    assert seed001.copies(p) == 10 and cwl.sector_elements(p) == round(96 * 2 / 5)
 
 
 def test_contact_hessian_pattern_stays_fixed_while_contacts_change():
@@ -237,7 +238,7 @@ def test_first_contact_step_converges_in_a_quarter_round_lumen():
     p = {q.name: q.default for q in cwl.PARAMETERS} | {"tissue": "continuum", "aspect": 0.0, "wrinkles": 2}
     cwl.check(p)
     mat, free, model, contact, tm, allowed = cwl.build(p)
-    first = vessel.start(model, cwl.prestretched_tissue(cwl._tissue_key(p))[3])
+    first = vessel.start(model, cwl.prestretched(p).x)
     guess = cwl.start_guess(model, mat, p, 10.0, limit=0.5 * p["distance"], state=first)
     st, ok = newton_solve(model, guess, Control(pressure=10.0), tol=vessel.TISSUE_TOL)
     assert ok and (contact.gaps(st.x)[0] < 0).any()
@@ -306,9 +307,7 @@ def test_mesh_and_input_edge_cases_from_the_review(tmp_path):
 
 
 def test_sweep_findings_survive_a_lumen_without_contact():
-    import warpballoon.scenes.catheter_wrinkled_lumen as cwl
-
     prm = {"thickness": 1e-6, "wrinkles": 12, "aspect": 1e-4, "tissue": "continuum", "tissue_set": "average"}
     row = {"max_baf": "", "pressure_at_max_baf_Pa": "", "final_baf": "", "max_ccf": "0", "final_ccf": "0"}
-    text = cwl.findings({(12, 1e-4, "continuum average"): [(prm, [], row)]})
+    text = seed001.findings({(12, 1e-4, "continuum average"): [(prm, [], row)]})
     assert "nan" in text.splitlines()[-1]

@@ -12,7 +12,7 @@ Warp kernels use the cheaper invariant form for neo-Hookean and Mooney–Rivlin.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -186,3 +186,19 @@ class UrethraWall:
 URETHRA_AVERAGE = UrethraWall(HGOLayer(3.5735e3, 1.5966e3, 0.1711), HGOLayer(17.180, 7.6762, 0.1711))
 URETHRA_SAMPLE1 = UrethraWall(HGOLayer(6.1164e3, 2.7763e3, 0.1495), HGOLayer(29.406, 13.348, 0.1495))
 URETHRA_WALLS = {"average": URETHRA_AVERAGE, "sample1": URETHRA_SAMPLE1}
+
+
+LOOSE_RATIO = 208.0  # dense over loose c and k1 in both Table 2 sets of seed 001
+
+
+def tissue_layers(tissue_set: str = "average", c: float = 0.0, k1: float = 0.0, k2: float = 0.0) -> UrethraWall:
+    """Seed 001's bilayer ``tissue_set`` (a key of :data:`URETHRA_WALLS`) with the dense
+    layer's HGO c, k1 (Pa) and k2 (−) replaced where given (> 0; 0 keeps the set's).  The
+    loose layer follows with seed 001's ratio: its c and k1 a 208th of the dense layer's,
+    the same k2."""
+    base = URETHRA_WALLS[tissue_set]
+    if not (c > 0 or k1 > 0 or k2 > 0):
+        return base
+    c, k1, k2 = (v if v > 0 else getattr(base.dense, name) for v, name in ((c, "c"), (k1, "k1"), (k2, "k2")))
+    return replace(base, dense=HGOLayer(c, k1, k2, base.dense.beta),
+                   loose=HGOLayer(c / LOOSE_RATIO, k1 / LOOSE_RATIO, k2, base.loose.beta))

@@ -106,11 +106,13 @@ def render_surface(path: Path, points: np.ndarray, triangles: np.ndarray, cell_v
 def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title: str = "", columns: int = 4) -> None:
     """Side-by-side panels sharing the axes' labels.
 
-    Each panel: {"title", "curves": [...], optional "hlines": [(y, label), ...], "ylim" and
-    ``"legend_below": True`` (a legend of more entries than the axes can hold without covering
-    the curves goes under them)}; each curve: x, y, label and optional color, linestyle, lw,
-    alpha, marker and ``marker_at`` ((x, y) of a point to mark with a cross, e.g. where a run
-    was flagged unstable; None for none).  More than ``columns`` panels wrap onto further rows.
+    Each panel: {"title", "curves": [...], optional "hlines": [(y, label), ...], "ylim",
+    "ylabel" (the panel's own, in place of ``ylabel``) and ``"legend_below": True`` (a legend
+    of more entries than the axes can hold without covering the curves goes under them)};
+    each curve: x, y, label and optional color, linestyle, lw, alpha, marker, mfc (the
+    marker's face colour, "none" for open markers) and ``marker_at`` ((x, y) of a point to
+    mark with a cross, e.g. where a run was flagged unstable; None for none).  More than
+    ``columns`` panels wrap onto further rows.
     """
     import matplotlib
 
@@ -129,8 +131,7 @@ def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title:
     for ax, panel in zip(axes.ravel(), panels):
         for c in panel.get("curves", []):
             kw = {"color": c["color"]} if c.get("color") is not None else {}
-            if c.get("marker"):
-                kw["marker"] = c["marker"]
+            kw.update((key, c[key]) for key in ("marker", "mfc") if c.get(key))
             (line,) = ax.plot(c["x"], c["y"], linestyle=c.get("linestyle", "-"), lw=c.get("lw", 1.6),
                               alpha=c.get("alpha", 1.0), label=c["label"], **kw)
             mark = c.get("marker_at")
@@ -140,7 +141,7 @@ def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title:
         for y, label in panel.get("hlines", []):
             ax.axhline(y, color="0.5", lw=0.8, ls=":", label=label)
         ax.set_xlabel(xlabel)
-        ax.set_ylabel(ylabel)
+        ax.set_ylabel(panel.get("ylabel", ylabel))
         if panel.get("title"):
             ax.set_title(panel["title"], fontsize=9)
         if panel.get("ylim") is not None:

@@ -1,6 +1,7 @@
 """What a balloon catheter's sensors and the paper's measures read from a run (seed 001):
-CCF and BAF for the whole circumference, virtual strain sensors on the balloon (Fig. 11),
-and the lumped estimates of Appendix 5 from their readings.  SI units: m, m², Pa.
+CCF and BAF for the whole circumference and their maxima, the continuum tissue's stresses
+and deflections, virtual strain sensors on the balloon (Fig. 11), and the lumped
+estimates of Appendix 5 from their readings.  SI units: m, m², Pa.
 
 Pure functions of a Model and a State (and of the rows they produced), like
 :mod:`warpballoon.observables`, which provides the primitives.
@@ -49,6 +50,53 @@ def contact_measures(model: Model, state: State, ring: np.ndarray, nodal_gap: np
             "max_penetration_m": float(max(0.0, -nodal_gap.min()))}
 
 
+def maxima(rows: list[dict], free_rows: list[dict]) -> dict:
+    """Maxima of BAF and CCF over the steps ``rows`` (:func:`contact_measures`) and the
+    pressures at which they occur (seed 001 Fig. 7), the final values, the largest
+    penetration, the last step's largest principal strain, and with a free inflation
+    (``free_rows``) its largest relative pressure error against the reference."""
+    baf = np.array([np.nan if r["baf"] is None else r["baf"] for r in rows])
+    ccf = np.array([r["ccf"] for r in rows])
+    pres = np.array([r["pressure_Pa"] for r in rows])
+    out = {"max_baf": None, "pressure_at_max_baf_Pa": None, "final_baf": None,
+           "max_ccf": float(ccf.max()), "pressure_at_max_ccf_Pa": float(pres[int(np.argmax(ccf))]),
+           "final_ccf": float(ccf[-1]), "max_penetration_m": float(max(r["max_penetration_m"] for r in rows)),
+           "max_principal_strain": float(rows[-1]["max_principal_strain"])}
+    if np.isfinite(baf).any():
+        i = int(np.nanargmax(baf))
+        out.update(max_baf=float(baf[i]), pressure_at_max_baf_Pa=float(pres[i]), final_baf=float(baf[-1]))
+    if free_rows:
+        out["free_max_pressure_error"] = float(max(abs(r["pressure_error"]) for r in free_rows))
+    return out
+
+
+def tissue_measures(model: Model, x: np.ndarray, x_pre: np.ndarray, n_copies: float, st: dict) -> dict:
+    """Per-step quantities of the continuum tissue, the model's body "tissue" at positions
+    ``x`` (m): the lumen's perimeter (whole circumference, ``n_copies`` modelled segments)
+    and radii (m), the dense layer's stresses (Pa) from ``st``
+    (:meth:`~warpballoon.solid.TissueTerm.stresses`), the displacement (m) from the
+    pre-stretched positions ``x_pre`` and the tip's radial deflection (m), and the largest
+    |J̄ − 1|."""
+    tissue = model.body("tissue")
+    term = model.term("tissue")
+    xt = x[tissue.nodes]
+    lumen = xt[term.tm.lumen][:, :2]
+    radii = np.linalg.norm(lumen, axis=1)
+    dense = st["layer"] == 0
+    return {"lumen_perimeter_m": n_copies * float(np.linalg.norm(np.diff(lumen, axis=0), axis=1).sum()),
+            "lumen_min_radius_m": float(radii.min()), "lumen_max_radius_m": float(radii.max()),
+            "tissue_max_principal_stress_Pa": float(st["sigma1"][dense].max()),
+            "tissue_max_von_mises_Pa": float(st["von_mises"][dense].max()),
+            # the dense layer's σ1 averaged across its thickness (element rows), largest around the sector:
+            # unlike the element maximum (a surface value of the folds' bending), it converges under refinement
+            "tissue_mean_principal_stress_Pa": float(st["sigma1"][dense].reshape(-1, len(term.tm.lumen) - 1)
+                                                     .mean(axis=0).max()),
+            "fibre_stress_max_Pa": float(st["fibre_stress"].max()),
+            "tissue_max_displacement_m": float(np.linalg.norm(xt - x_pre, axis=1).max()),
+            "tip_radial_deflection_m": float(radii[-1] - np.linalg.norm(x_pre[term.tm.lumen[-1], :2])),
+            "tissue_max_J_error": float(np.abs(term.mean_dilatation(xt) - 1.0).max())}
+
+
 class StrainSensors:
     """Virtual strain sensors on the balloon's mid cross-section (seed 001 Fig. 11): the
     perimeter sensor, and small arc segments centred at ``angles`` (deg) of ``width`` (deg)
@@ -81,6 +129,12 @@ class StrainSensors:
         self.length0 = self._chords(x0)
         self.perimeter0 = self.length0.sum()
 
+    @classmethod
+    def on_balloon(cls, model: Model, angles, width: float, sector_deg: float | None = None) -> "StrainSensors":
+        """The sensors on the mid cross-section (node set ``end_0``) of the model's balloon,
+        its first body, in its reference state."""
+        return cls(model.mesh.vertices, model.body().mesh.node_sets["end_0"], angles, width, sector_deg)
+
     def _chords(self, x):
         p = x[self.ring][:, :2]
         return np.linalg.norm(np.diff(p, axis=0), axis=1)
@@ -93,6 +147,12 @@ class StrainSensors:
             row[f"sensor_{a:g}deg_strain"] = chords[seg].sum() / self.length0[seg].sum() - 1.0
             row[f"sensor_{a:g}deg_contact"] = int(touch[seg].any() or touch[seg + 1].any())
         return row
+
+    def read_columns(self, columns: tuple, x: np.ndarray, touching: np.ndarray) -> tuple:
+        """The readings at positions ``x`` as arrays, one per list of column names in
+        ``columns`` (e.g. the strain columns and the contact columns), in its order."""
+        row = self.read(x, touching)
+        return tuple(np.array([row[c] for c in cols], float) for cols in columns)
 
 
 def lumped_estimates(rows: list[dict], free_rows: list[dict], radius: float, thickness: float, wrinkles: int,

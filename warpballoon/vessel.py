@@ -5,21 +5,26 @@ Data flow: the tissue mesh and wall → :func:`tissue_model` (the tissue alone, 
 pressure on its lumen) → :func:`prestretch` (ex vivo to λz with both surfaces free) →
 :func:`balloon_in_vessel` (balloon membrane + tissue + node-to-segment contact, one Newton
 system over both bodies' unknowns, the balloon's pressure as the Control's pressure).
+:data:`PRESTRETCHED` keeps the pre-stretched sectors a process has solved.  The lumped
+alternative to the tissue solid, a compliant lumen wall, is :func:`wall_law`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections import OrderedDict
 
 import numpy as np
 
+from .contact import WallLaw
 from .loads import PressureTerm
 from .materials import Material, UrethraWall
 from .membrane import MembraneTerm
 from .model import Body, BoundaryConditions, Control, Model, State
 from .node_segment import SegmentContactTerm
+from .reference.hgo import bilayer_tube_pressure, ring_pressure
 from .setups import tube_conditions, tube_mesh
-from .solid import LumenPressureTerm, TissueMesh, TissueTerm
+from .solid import LumenPressureTerm, TissueMesh, TissueTerm, tissue_sector
 from .solvers.newton import newton_solve
 
 TISSUE_TOL = 1e-6
@@ -112,3 +117,85 @@ def start(model: Model, x_tissue: np.ndarray) -> State:
     st.x[model.body("tissue").nodes] = x_tissue
     st.volume = model.volume(st.x)
     return st
+
+
+@dataclasses.dataclass(frozen=True)
+class PrestretchedTissue:
+    """A tissue sector after the axial pre-stretch (:func:`prestretch`): its mesh, the wall
+    at the sector's radii and axial stretch, the lumen nodes' distances from the axis (m)
+    and every node's position (m)."""
+
+    mesh: TissueMesh
+    wall: UrethraWall
+    lumen_radii: np.ndarray
+    x: np.ndarray
+
+
+class PrestretchCache:
+    """The pre-stretched tissue sectors of this process, so that a run's check, build and
+    run, and an identification's forward runs at the same tissue, solve the pre-stretch once.
+
+    Keys on every argument of :meth:`get`: the lumen's mean radius and wrinkle amplitude,
+    the dense layer's thickness and the outer radius (m), the wrinkle count, the elements
+    around the sector, across the dense and across the loose layer, the HGO layers
+    (compared whole), the axial stretch λz and the bulk modulus κ (Pa).  Holds at most
+    ``size`` sectors and forgets the least recently used.  The arrays it returns are
+    read-only: every run of the process shares them, and a write would corrupt the next."""
+
+    def __init__(self, size: int = 16):
+        self.size = size
+        self._entries: OrderedDict[tuple, PrestretchedTissue] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def get(self, mean_radius: float, aspect: float, wrinkles: int, dense_thickness: float, outer_radius: float,
+            n_sector: int, n_dense: int, n_loose: int, layers: UrethraWall, axial_stretch: float,
+            bulk_modulus: float) -> PrestretchedTissue:
+        """The sector of :func:`warpballoon.solid.tissue_sector` with ``layers`` (their radii
+        and stretch replaced by these) pre-stretched to λz = ``axial_stretch``."""
+        key = (mean_radius, aspect, wrinkles, dense_thickness, outer_radius, n_sector, n_dense, n_loose, layers,
+               axial_stretch, bulk_modulus)
+        if key in self._entries:
+            self._entries.move_to_end(key)
+            return self._entries[key]
+        wall = dataclasses.replace(layers, inner_radius=mean_radius, dense_thickness=dense_thickness,
+                                   outer_radius=outer_radius, axial_stretch=axial_stretch)
+        tm = tissue_sector(mean_radius, aspect, wrinkles, dense_thickness, outer_radius, n_sector, n_dense, n_loose)
+        x = prestretch(tm, wall, 1.0, bulk_modulus).x
+        radii = lumen_radii(tm, x)
+        for a in (radii, x):
+            a.setflags(write=False)
+        self._entries[key] = PrestretchedTissue(tm, wall, radii, x)
+        if len(self._entries) > self.size:
+            self._entries.popitem(last=False)
+        return self._entries[key]
+
+
+PRESTRETCHED = PrestretchCache()
+
+
+def wall_law(wall: UrethraWall, mean_radius: float, law: str = "tube", samples: int = 4001,
+             max_stretch: float = 5.0) -> WallLaw:
+    """A compliant lumen of mean radius ``mean_radius`` (m) as a lumped wall: the contact
+    pressure (Pa) against the wall's radial give δ (m), the pressure–radius response of
+    ``wall`` at hoop stretch 1 + δ/meanR, as the thick HGO bilayer (``law="tube"``, seed 001
+    eq. 41) or its dense layer as a thin ring (``"ring"``), sampled at ``samples`` points up
+    to λθ = ``max_stretch``."""
+    delta = np.linspace(0.0, (max_stretch - 1.0) * mean_radius, samples)
+    pressure = bilayer_tube_pressure if law == "tube" else ring_pressure
+    return WallLaw(delta[1], pressure(wall, 1.0 + delta / mean_radius))
+
+
+def wall_modulus(law: WallLaw | None, mean_radius: float, rest_radius: float):
+    """The lumped wall's true modulus (Pa) as a function of the innermost contact radius
+    r (m): its secant q/(δ/meanR) at the give δ = r − ``rest_radius`` (the innermost lumen
+    point at rest); inf for a rigid lumen (``law`` None) and where the wall has not given."""
+
+    def modulus(r_min: float) -> float:
+        give = r_min - rest_radius
+        if law is None or give <= 0:
+            return np.inf
+        return float(law.pressure_at(give) / (give / mean_radius))
+
+    return modulus
