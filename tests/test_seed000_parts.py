@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from warpballoon import observables as obs
-from warpballoon._staging_plates import plot_side_by_side
+from warpballoon.plots import plot_side_by_side
 from warpballoon.loads import AmbientGas, GasLaw
 from warpballoon.materials import make_material
 from warpballoon.mesh import disk

@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from .._staging_plates import plot_side_by_side
 from ..io import write_table
 from ..papers import cite
-from ..plots import plot_curves
+from ..plots import plot_curves, plot_side_by_side
 from ..reference.stick_slip import PlatesReferences, reference_kind
 from ..scene import caution, check_accuracy
 from .plan import Claim, Sweep
