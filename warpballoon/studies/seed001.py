@@ -24,6 +24,7 @@ from ..model import Model
 from ..papers import cite
 from ..plots import plot_curves, plot_panels, render_cross_sections
 from ..reference import cylinder_hoop_stretch, cylinder_pressure
+from ..scene import caution
 from ..sensing import StrainSensors, contact_measures, lumped_estimates, nodal_gaps, tissue_measures
 from ..sensitivity import Perturbation, path_sensitivities
 from ..solvers.loadstep import StepFailed, continuation
@@ -273,7 +274,13 @@ def estimates(p: dict, rows: list[dict], free_rows: list[dict], mat, contact, ou
                                                                       p["mean_radius"] - p["aspect"])
     est = lumped_estimates(rows, free_rows, balloon_radius(p), p["thickness"], p["wrinkles"], mat.shear_modulus, wall)
     write_estimates(out / "lumped_estimates.csv", est["table"])
-    return {"wrinkle_depth_estimate_m": est["wrinkle_depth_estimate_m"], "wrinkle_depth_true_m": 2.0 * p["aspect"]}
+    depth = est["wrinkle_depth_estimate_m"]
+    if depth is not None and depth > p["mean_radius"]:
+        caution(f"the wrinkle depth of seed 001 eq. 49 (a thin plate's small deflection, CF = 1) is {depth:.3g} m, "
+                f"deeper than the lumen's radius {p['mean_radius']:.3g} m (true depth {2.0 * p['aspect']:.3g} m): the "
+                f"plate law does not describe a {p['thickness'] * 1e6:g} µm balloon, whose bending stiffness is "
+                f"negligible; the estimate is recorded but means nothing here")
+    return {"wrinkle_depth_estimate_m": depth, "wrinkle_depth_true_m": 2.0 * p["aspect"]}
 
 
 def write_estimates(path: Path, table: list[dict], drop=()) -> None:
