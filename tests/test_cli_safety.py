@@ -260,7 +260,8 @@ def test_a_warning_from_the_run_is_shown_once_and_the_run_finishes(tmp_path, cap
         warnings.warn(SnapThrough("jumped", {"pressure_Pa": 1.0}))
         return {"value": p["x"]}
 
-    scene = types.SimpleNamespace(NAME="warns", PARAMETERS=[Param("x", 1.0, "-", "a number")], run=run)
+    scene = types.SimpleNamespace(NAME="warns", PARAMETERS=[Param("x", 1.0, "-", "a number")], run=run,
+                                  check=lambda p: None)
     with warnings.catch_warnings(record=True) as shown:
         warnings.simplefilter("always")
         summary = execute(scene, [], tmp_path / "run", progress=False)

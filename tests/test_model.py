@@ -142,11 +142,12 @@ def test_springs_and_bending_on_a_second_body(kind, rng):
 def test_close_releases_the_membrane_threads():
     m = sphere_model(0.01, 1e-4, MAT, 4, threads=2)
     m.energy_forces(m.mesh.vertices * 1.1)
-    before = threading.active_count()
-    assert before >= 3  # the membrane's two workers
+    # the pool's own threads: other tests' threads may come and go meanwhile
+    workers = list(m.terms[0]._pool._threads)
+    assert workers and all(t.is_alive() for t in workers)
     with m as same:
         assert same is m
-    assert m.closed and threading.active_count() == before - 2
+    assert m.closed and not any(t.is_alive() for t in workers)
     m.close()  # idempotent
     with pytest.raises(RuntimeError):
         m.energy_forces(m.mesh.vertices)
