@@ -80,3 +80,20 @@ def test_seed000_table2_verdicts_read_the_runs_tables(tmp_path):
     found = seed000.claims({"table2/gas=isothermal": {"parameters": p}}, tmp_path)
     assert [c.verdict for c in found] == ["differs", "differs", "reproduced", "not reproducible"]
     assert "a fixed gas volume: 2.020" in found[0].ours  # the ODE bound of docs/seed000.md
+
+
+def test_reproduce_seed001_quick_writes_the_report_and_the_papers_figures(tmp_path):
+    """``warpballoon reproduce seed001 --quick``: its sweep, its report, Fig. 5 and Fig. 9 from the
+    sweep's report, and verdicts that say when one run cannot decide a claim."""
+    import subprocess
+
+    out = tmp_path / "seed001"
+    r = subprocess.run([sys.executable, "-m", "warpballoon.cli", "reproduce", "seed001", "--quick", "--out", str(out),
+                        "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    report = (out / "REPORT.md").read_text()
+    assert "| Fig. 5a, c, e |" in report and "| Fig. 9a |" in report
+    assert "one thickness only (--quick)" in report
+    assert (out / "continuum" / "fig5_12wrinkles_continuum_average.png").exists()
+    assert (out / "continuum" / "fig9_tissue_sets.png").exists()
+    assert "report in" in r.stdout

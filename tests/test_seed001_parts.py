@@ -74,13 +74,13 @@ def test_the_scene_declares_every_hook_it_takes_from_the_study():
     assert cwl.simulate_sensors.func is seed001.simulate_sensors and cwl.simulate_sensors.args == (cwl.build,)
 
 
-def test_an_impossible_wrinkle_depth_estimate_is_warned(tmp_path):
+def test_an_impossible_wrinkle_depth_estimate_is_withheld_with_its_reason(tmp_path):
     """Eq. 49 treats the balloon as a thin plate: for a 0.5 µm membrane it gives a depth of
-    hundreds of metres.  The run says so instead of recording it silently."""
+    hundreds of metres.  The run withholds it and says why instead of recording it."""
     from warpballoon.scene import execute
     from warpballoon.scenes import load_scene
 
     s = execute(load_scene("catheter_wrinkled_lumen"), ["vtu=false", "render_at=", "free_inflation=true"],
                 tmp_path / "run", progress=False)
-    assert s["wrinkle_depth_estimate_m"] > s["parameters"]["mean_radius"]
-    assert any("eq. 49" in w and "means nothing here" in w for w in s["warnings"])
+    assert s["wrinkle_depth_estimate_m"] is None and "deeper than the lumen" in s["wrinkle_depth_estimate_note"]
+    assert any(line.startswith("wrinkle depth: eq. 49") for line in s["report"])

@@ -127,7 +127,7 @@ def test_ctrl_c_of_a_sweep_prints_one_line(tmp_path):
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
-    # the runs' own warnings (the eq. 49 depth of these thin balloons) are shown as they finish
+    # the runs' own warnings, if any, are shown as they finish
     assert [line for line in stderr.splitlines() if line.strip() and not line.startswith("warning: ")] == [
         f"interrupted: finished runs are kept in {out}; run the same command again to resume"]
 

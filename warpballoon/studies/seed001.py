@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -24,10 +25,10 @@ from ..model import Model
 from ..papers import cite
 from ..plots import plot_curves, plot_panels, render_cross_sections
 from ..reference import cylinder_hoop_stretch, cylinder_pressure
-from ..scene import caution
 from ..sensing import StrainSensors, contact_measures, lumped_estimates, nodal_gaps, tissue_measures
 from ..sensitivity import Perturbation, path_sensitivities
 from ..solvers.loadstep import StepFailed, continuation
+from .plan import Claim, Sweep
 
 QUARTER = 4.0  # the free inflation models a quarter of the tube
 TISSUE_CONSTANTS = ("tissue_c", "tissue_k1", "tissue_k2")
@@ -274,13 +275,20 @@ def estimates(p: dict, rows: list[dict], free_rows: list[dict], mat, contact, ou
                                                                       p["mean_radius"] - p["aspect"])
     est = lumped_estimates(rows, free_rows, balloon_radius(p), p["thickness"], p["wrinkles"], mat.shear_modulus, wall)
     write_estimates(out / "lumped_estimates.csv", est["table"])
-    depth = est["wrinkle_depth_estimate_m"]
-    if depth is not None and depth > p["mean_radius"]:
-        caution(f"the wrinkle depth of seed 001 eq. 49 (a thin plate's small deflection, CF = 1) is {depth:.3g} m, "
-                f"deeper than the lumen's radius {p['mean_radius']:.3g} m (true depth {2.0 * p['aspect']:.3g} m): the "
-                f"plate law does not describe a {p['thickness'] * 1e6:g} µm balloon, whose bending stiffness is "
-                f"negligible; the estimate is recorded but means nothing here")
-    return {"wrinkle_depth_estimate_m": depth, "wrinkle_depth_true_m": 2.0 * p["aspect"]}
+    return {**wrinkle_depth(est["wrinkle_depth_estimate_m"], p), "wrinkle_depth_true_m": 2.0 * p["aspect"]}
+
+
+def wrinkle_depth(depth: float | None, p: dict) -> dict:
+    """The eq. 49 wrinkle depth (m), withheld (None, with the reason under
+    ``wrinkle_depth_estimate_note``) where it is deeper than the lumen's radius: a thin
+    plate's small-deflection law gives hundreds of metres for a 0.5 µm membrane, which has
+    no bending stiffness to make it a plate."""
+    if depth is None or depth <= p["mean_radius"]:
+        return {"wrinkle_depth_estimate_m": depth}
+    return {"wrinkle_depth_estimate_m": None,
+            "wrinkle_depth_estimate_note": f"eq. 49 (a thin plate, CF = 1) gives {depth:.3g} m, deeper than the "
+                                           f"lumen's radius {p['mean_radius']:.3g} m: the plate law does not describe "
+                                           f"a {p['thickness'] * 1e6:g} µm balloon; withheld"}
 
 
 def write_estimates(path: Path, table: list[dict], drop=()) -> None:
@@ -299,6 +307,8 @@ def report_lines(summary: dict) -> list[str]:
     if "free_max_pressure_error" in summary:
         lines.append(f"free inflation vs cylinder reference: largest pressure error "
                      f"{100 * summary['free_max_pressure_error']:.3f} %")
+    if "wrinkle_depth_estimate_note" in summary:
+        lines.append("wrinkle depth: " + summary["wrinkle_depth_estimate_note"])
     return lines
 
 
@@ -409,7 +419,7 @@ def lumped_identification(build, p: dict, meas, sensors_path: Path, out: Path, r
     at = lambda target: min(table, key=lambda e: abs(e["pressure_Pa"] - target))  # noqa: E731
     return {"E_tiss_estimate_Pa_at": {f"{at(t)['pressure_Pa']:g}": at(t)["E_tiss_estimate_Pa"] for t in (435.0, 1800.0)},
             "identified_dense_young_modulus_Pa": 6.0 * c,
-            "wrinkle_depth_estimate_m": est["wrinkle_depth_estimate_m"],
+            **wrinkle_depth(est["wrinkle_depth_estimate_m"], p),
             "identified_wrinkle_depth_m": 2.0 * aspect,
             "note": "E_tiss (eq. 48) per pressure in lumped_estimates.csv; the wrinkle depth (eq. 49) needs the "
                     "run's BAF (observables.csv beside the sensors file)"}
@@ -561,3 +571,107 @@ def findings(groups: dict) -> str:
                      f"{yes(thinner)} ({', '.join(f'{v:.4f}' for v in peaks)}) | {n_fit} | "
                      f"{', '.join(full) or 'none'} | {fall:.2f} |")
     return "\n".join(lines) + "\n"
+
+
+# --- the reproduction (warpballoon reproduce seed001) ----------------------------------------
+
+THICKNESSES = ("0.5e-6", "1e-6", "1.5e-6", "2e-6", "2.5e-6")  # m, seed 001's BTh
+
+
+def plan(quick: bool) -> list[Sweep]:
+    """The paper's continuum runs: five thicknesses in the 8-, 12- and 16-wrinkle lumens
+    (Figs. 5, 7 and the findings of section 4.1), and sample 1 beside the average
+    parameters at 0.5 and 1.5 µm in the 12-wrinkle lumen (Fig. 9; its two average runs
+    repeat two of the first sweep's, so that the sweep's report can pair them).  Quick:
+    the 0.5 µm balloon in the 12-wrinkle lumen with both tissue sets, on a coarse mesh."""
+    if quick:
+        return [Sweep("continuum", "catheter_wrinkled_lumen", ["tissue_set=average,sample1"],
+                      ["tissue=continuum", "wrinkles=12", "n_theta=48", "fine_step=40", "max_pressure=6000",
+                       "render_at=100", "free_inflation=false"])]
+    sets = ["tissue=continuum"]
+    return [Sweep("continuum", "catheter_wrinkled_lumen", [f"thickness={','.join(THICKNESSES)}", "wrinkles=8,12,16"],
+                  sets),
+            Sweep("tissue_sets", "catheter_wrinkled_lumen", ["thickness=0.5e-6,1.5e-6", "tissue_set=average,sample1"],
+                  sets + ["wrinkles=12"])]
+
+
+def _lumens(runs: dict, sweep: str) -> dict:
+    """{wrinkles: [summaries by thickness]} of one sweep's runs with the average tissue set."""
+    found = {}
+    for name, s in runs.items():
+        if name.startswith(sweep + "/") and s["parameters"]["tissue_set"] == "average":
+            found.setdefault(s["parameters"]["wrinkles"], []).append(s)
+    return {w: sorted(v, key=lambda s: s["parameters"]["thickness"]) for w, v in sorted(found.items())}
+
+
+def _exponent(members: list[dict]) -> float:
+    th = np.array([s["parameters"]["thickness"] for s in members])
+    excess = np.array([s["max_baf"] - 1.0 for s in members])
+    ok = excess > 0
+    return float(np.polyfit(np.log(th[ok]), np.log(excess[ok]), 1)[0]) if ok.sum() >= 2 else math.nan
+
+
+def claims(runs: dict[str, dict], out) -> list[Claim]:
+    lumens = _lumens(runs, "continuum")
+    if not lumens:
+        return [Claim("Figs. 5, 7", "BAF and CCF of the continuum runs", "-", "no run finished", "not reproducible",
+                      "the runs failed")]
+    every = [s for members in lumens.values() for s in members]
+    um = lambda s: f"{s['parameters']['thickness'] * 1e6:g} µm"  # noqa: E731
+    peaks = "; ".join(f"{w} wrinkles: " + ", ".join(f"{s['pressure_at_max_baf_Pa'] / 1e3:.2f}" for s in m)
+                      for w, m in lumens.items())
+    found = [Claim("Fig. 5a, c, e", "the maximum BAF is reached in the high-compliant range, up to about 2 kPa",
+                   "≤ ≈ 2 kPa", f"pressure at max BAF [kPa], thin to thick: {peaks}",
+                   "reproduced" if all(s["pressure_at_max_baf_Pa"] <= 2000.0 for s in every) else "differs")]
+    back = all(s["final_baf"] - 1.0 < 0.5 * (s["max_baf"] - 1.0) for s in every)
+    found.append(Claim("§ 4.1", "at higher pressures the balloon returns to a more cylindrical shape, for every "
+                       "balloon and lumen", "BAF falls back towards 1",
+                       "final BAF − 1 below half of max BAF − 1 in " + ("every run" if back else "not every run"),
+                       "reproduced" if back else "differs"))
+    several = all(len(m) >= 2 for m in lumens.values())
+    one = "one thickness only (--quick)"
+    thinner = all(a["max_baf"] > b["max_baf"] for m in lumens.values() for a, b in zip(m, m[1:]))
+    found.append(Claim("Fig. 7a", "thinner balloons reach a higher maximum BAF", "monotonic in BTh",
+                       "; ".join(f"{w} wrinkles: " + ", ".join(f"{s['max_baf']:.4f}" for s in m)
+                                 for w, m in lumens.items()),
+                       "not reproducible" if not several else "reproduced" if thinner else "differs",
+                       "" if several else one))
+    n = {w: _exponent(m) for w, m in lumens.items()}
+    cubic = all(2.5 <= abs(v) <= 3.5 for v in n.values())
+    found.append(Claim("Fig. 7a", "max BAF against BTh: a cubic relation, as a thin plate's", "n = 3 (plate theory)",
+                       "fit of max BAF − 1 ∝ BThⁿ: " + ", ".join(f"{w} wrinkles n = {v:.2f}" for w, v in n.items()),
+                       "not reproducible" if not several else "reproduced" if cubic else "differs",
+                       one if not several else "" if cubic else
+                       "a membrane of 0.5-2.5 µm has no bending stiffness to make a plate's law"))
+    falls = {w: m[0]["final_ccf"] / m[0]["max_ccf"] for w, m in lumens.items() if w >= 12 and m[0]["max_ccf"] > 0}
+    found.append(Claim("Fig. 5d, f", "for intermediate and high aspect ratios the CCF of a high-compliant balloon "
+                       "decreases as it inflates further", "final CCF < max CCF",
+                       "thinnest balloon, final / max CCF: " + ", ".join(f"{w} wrinkles {v:.2f}" for w, v in falls.items()),
+                       "reproduced" if falls and all(v < 0.99 for v in falls.values()) else "differs",
+                       "CCF still depends on the contact penalty (exact contact is open work)"))
+    full = {w: [um(s) for s in m if s["max_ccf"] >= 0.99] for w, m in lumens.items()}
+    low, high = min(full), max(full)
+    found.append(Claim("§ 4.1", "full contact is obtained only for tissue of lower aspect ratio", "fewer wrinkles",
+                       "max CCF ≥ 0.99: " + "; ".join(f"{w} wrinkles: {', '.join(v) or 'none'}" for w, v in full.items()),
+                       "not reproducible" if len(full) == 1 else "reproduced" if full[low] and not full[high]
+                       else "differs",
+                       "" if len(full) > 1 else "one lumen only (--quick)"))
+    sets = {}
+    for s in runs.values():  # any sweep's runs of both sets at one thickness in the 12-wrinkle lumen
+        if s["parameters"]["wrinkles"] == 12:
+            sets.setdefault(s["parameters"]["thickness"], {})[s["parameters"]["tissue_set"]] = s
+    pairs = {th: (v["average"]["max_baf"], v["sample1"]["max_baf"]) for th, v in sorted(sets.items())
+             if {"average", "sample1"} <= set(v)}
+    if pairs:
+        rel = [(b - a) / a for a, b in pairs.values()]
+        higher = all(r > 0 for r in rel)
+        ok = higher and len(rel) >= 2 and all(x > y for x, y in zip(rel, rel[1:]))
+        found.append(Claim("Fig. 9a", "a stiffer tissue (sample 1) gives a higher BAF, by less as BTh grows",
+                           "higher, the difference falling with BTh",
+                           "max BAF average / sample 1: " + "; ".join(
+                               f"{th * 1e6:g} µm {a:.4f} / {b:.4f} ({100 * (b - a) / a:+.2f} %)"
+                               for th, (a, b) in pairs.items()),
+                           "reproduced" if ok else "differs" if not higher or len(rel) >= 2 else "not reproducible",
+                           "" if len(rel) >= 2 else f"higher: {'yes' if higher else 'no'}; the fall with BTh needs "
+                                                    f"two thicknesses (--quick)"))
+    return found
