@@ -108,6 +108,7 @@ def test_lumped_ring_against_the_bilayer_tube():
         assert ring_pressure(wall, 3.0) > 2 * bilayer_tube_pressure(wall, 3.0)
 
 
+@pytest.mark.slow
 def test_compliant_tissue_reproduces_the_papers_baf_findings(tmp_path):
     """Seed 001 section 4.1 with the compliant lumen: the maximum BAF lies in the
     low-pressure range (< 2 kPa), BAF falls back towards 1 at higher pressure, and the

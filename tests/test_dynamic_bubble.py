@@ -42,6 +42,7 @@ def test_reference_maxima(refs):
     assert refs[105010.0].max_pressure == pytest.approx(8262, rel=2e-3)
 
 
+@pytest.mark.slow
 def test_slow_flow_follows_the_ode_curve_past_the_maximum(bubble, refs, tmp_path):
     ref = refs[115590.0]
     res = simulate(bubble, tmp_path, 115590.0, ref, control="flow", n_rings=12, mass_flow=1.2e-3, duration=1.5,

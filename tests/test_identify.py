@@ -181,6 +181,7 @@ def test_a_fit_cut_off_by_max_runs_says_not_converged_and_keeps_its_best_point(t
     assert {"identified.json", "fit.png", "fitted_sensors.csv", "progress.log"} <= set(summary["run"]["files"])
 
 
+@pytest.mark.slow
 def test_max_runs_fit_without_scan_or_enumerate_takes_any_workers(tmp_path, data):
     """A plain fit runs in this process: ``--workers 0`` was refused all the same."""
     out = tmp_path / "fit"
@@ -204,6 +205,7 @@ def test_max_runs_fit_past_the_time_estimate_with_allow_large(tmp_path, data, ca
     assert json.loads((out / "identified.json").read_text())["forward_runs"] == 2
 
 
+@pytest.mark.slow
 def test_enumeration_picks_the_wrinkle_count_and_the_scan_profiles_the_amplitude(tmp_path, data):
     """Synthetic sensors of 12 wrinkles: of 10 and 12 (each with tissue_c fitted) the fit
     keeps 12; a scan of aspect (tissue_c fitted at each value) starts the full fit near the

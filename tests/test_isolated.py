@@ -147,6 +147,7 @@ def test_a_sweeps_input_files_go_to_a_worker_without_the_clients_disk(private_wo
     assert float(rows["tables/low.csv"]["c10_115590_pressure_history.max_pressure_Pa"]) == pytest.approx(3000.0)
 
 
+@pytest.mark.slow
 def test_an_enumeration_on_that_worker_writes_its_logs_on_the_client(private_worker, tmp_path):
     sfile, work = private_worker
     sets = [f"--set={k}={v}" for k, v in COARSE.items()]

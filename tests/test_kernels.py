@@ -116,6 +116,7 @@ def test_the_modules_are_loaded_before_the_run_starts_and_the_load_is_recorded(t
     assert isinstance(saved["kernel_compile_s"], float) and saved["kernel_compile_s"] == s["kernel_compile_s"]
 
 
+@pytest.mark.slow
 def test_the_continuum_catheter_loads_what_it_names(tmp_path):
     """The continuum tissue names its kernels; only FIRE's rescue (for a contact node
     chattering between two lumen segments) may load beyond them, inside the clock."""

@@ -33,6 +33,7 @@ def _errors(rows, kind, keys=("plate_force_N", "contact_radius_m", "equator_radi
     return out
 
 
+@pytest.mark.slow
 def test_frictionless_matches_reference(friction_sweep):
     rows = _rows(friction_sweep / "mu_0" / "observables.csv")
     errs = _errors(rows, "frictionless")
@@ -197,6 +198,7 @@ def _squeeze(tmp_path, n, name, *extra):
     return _rows(tmp_path / name / "observables.csv")[1:], record
 
 
+@pytest.mark.slow
 def test_newton_iterations_do_not_grow_with_the_mesh(tmp_path, monkeypatch):
     """The solver-core issue's growth: the contact phase's Newton iterations doubled from
     n = 40 to 160, as every step's first iterate put a too wide ring of nodes into

@@ -82,6 +82,7 @@ def test_seed000_table2_verdicts_read_the_runs_tables(tmp_path):
     assert "a fixed gas volume: 2.020" in found[0].ours  # the ODE bound of docs/seed000.md
 
 
+@pytest.mark.slow
 def test_reproduce_seed001_quick_writes_the_report_and_the_papers_figures(tmp_path):
     """``warpballoon reproduce seed001 --quick``: its sweep, its report, Fig. 5 and Fig. 9 from the
     sweep's report, and verdicts that say when one run cannot decide a claim."""

@@ -105,6 +105,7 @@ def test_a_run_that_rejects_its_input_is_not_retried(tmp_path, monkeypatch):
     assert calls == [1e-6]
 
 
+@pytest.mark.slow
 def test_ctrl_c_of_a_sweep_prints_one_line(tmp_path):
     """SIGINT to the whole process group, as a terminal's Ctrl-C: the sweep says one line,
     exits 130, and no worker prints a traceback."""
@@ -248,6 +249,7 @@ def test_bad_grids_are_named_as_grid_and_refused_before_the_folder_exists(tmp_pa
         assert not out.exists()
 
 
+@pytest.mark.slow
 def test_the_table_has_each_cases_numbers_and_the_limit_point(tmp_path):
     """bubble_inflation keeps its results per C10 under ``cases``; spherical_balloon's pressure
     maximum is the pair ``limit_point``."""
@@ -266,6 +268,7 @@ def test_the_table_has_each_cases_numbers_and_the_limit_point(tmp_path):
     assert float(rows[0]["limit_point.0"]) > 1.0  # the stretch at the maximum
 
 
+@pytest.mark.slow
 def test_a_run_cut_off_while_its_files_were_copied_back_is_run_again(tmp_path):
     out = tmp_path / "spheres"
     sweep("spherical_balloon", ["steps=2"], out, ["n=2", "vtu=false"], workers=1, progress=False)
@@ -331,6 +334,7 @@ def test_allow_large_reaches_the_clients_and_the_workers_size_checks(tmp_path, c
     assert json.loads((tmp_path / "large" / "steps=2" / "summary.json").read_text())["status"] == "ok"
 
 
+@pytest.mark.slow
 def test_a_rerun_with_other_fixed_settings_is_refused_unless_overwrite(tmp_path, capsys):
     """``--set steps=7`` into a sweep made with ``--set steps=5`` used to replace its runs
     and mix both in sweep.csv.  It is refused, naming the difference, with nothing changed;
