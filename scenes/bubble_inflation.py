@@ -22,18 +22,18 @@ from tqdm import tqdm
 
 from warpballoon import observables as obs
 from warpballoon.io import ObservablesCSV, Recorder
-from warpballoon.materials import MAX_OGDEN_TERMS, Material, make_material
+from warpballoon.materials import Material, make_material
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference.clamped_disk import DiskCurve
-from warpballoon.studies.seed002 import (DynamicFigures, check_dynamic, compare_quasi_static, dynamic_inflation,
-                                         dynamic_report, dynamic_summary, quasi_static_report)
-from warpballoon.scene import Param, ignored, length, script_main
+from warpballoon.studies.seed002 import (DYNAMIC, DynamicFigures, cases, check_cases, check_dynamic, check_used,
+                                         compare_quasi_static, dynamic_inflation, dynamic_report, dynamic_summary,
+                                         quasi_static_report, values_of)
+from warpballoon.scene import Param, length, positive, script_main
 from warpballoon.setups import clamped_disk_model, dome_guess, inflation
 from warpballoon.solvers.loadstep import continuation
 
 NAME = "bubble_inflation"
 DESCRIPTION = "clamped circular sheet (neo-Hookean, Mooney-Rivlin, Ogden) inflated past the pressure maximum (seed 002)"
-MATERIALS = ("neo_hookean", "mooney_rivlin", "ogden")
 DEFAULT_C10 = (115590.0, 105010.0)
 PARAMETERS = [
     Param("radius", 0.075, "m", "sheet radius (clamped rim)"),
@@ -71,33 +71,9 @@ PARAMETERS = [
     Param("instability_margin", 0.02, "-", "runaway test: p > (1 + margin) p_ODE(h) beyond the maximum"),
 ]
 
-DYNAMIC = ("pressure_history", "flow", "both")
-QUASI_STATIC_ONLY = ("steps", "solver", "tol")
-DYNAMIC_ONLY = ("density", "damping", "duration", "dt_safety", "output_dt", "burst_stretch", "instability_margin")
-HISTORY_ONLY = ("rise_time", "pressure_table")
-FLOW_ONLY = ("mass_flow", "flow_table", "gas_temperature", "gamma", "gas_law", "ambient_pressure", "chamber_volume")
-
-
-def _values(p: dict, key: str) -> tuple:
-    v = p[key]
-    return tuple(v) if isinstance(v, (list, tuple, np.ndarray)) else (v,)
-
-
-def _finite(key: str, value) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{key} must be a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ValueError(f"{key} must be finite, got {value!r}")
-    return x
-
-
 def check(p: dict) -> None:
     """Every parameter and combination, before anything is written; messages name the key."""
-    for key in ("radius", "thickness", "max_volume", "max_pressure"):
-        if _finite(key, p[key]) <= 0:
-            raise ValueError(f"{key} must be positive, got {p[key]}")
+    positive(p, "radius", "thickness", "max_volume", "max_pressure")
     length(p, "radius", "thickness")
     if not p["thickness"] < p["radius"]:
         raise ValueError(f"thickness {p['thickness']} m must be far below the radius {p['radius']} m (a membrane)")
@@ -107,88 +83,25 @@ def check(p: dict) -> None:
     if p["control"] not in ("volume", "pressure") + DYNAMIC:
         raise ValueError(f"control must be 'volume' or 'pressure', got {p['control']!r} (quasi-static; the "
                          "dynamic modes are 'pressure_history', 'flow' and 'both')")
-    check_used(p)
+    check_used(p, PARAMETERS)
     if p["control"] in DYNAMIC:
         check_dynamic(p)
     if p["solver"] not in ("newton", "fire"):
         raise ValueError(f"solver must be newton or fire, got {p['solver']!r}")
-    if _finite("tol", p["tol"]) < 0:
+    if p["tol"] < 0:
         raise ValueError(f"tol must be >= 0 (0: solver default), got {p['tol']}")
-    name = p["material"]
-    if name not in MATERIALS:
-        raise ValueError(f"material must be one of {', '.join(MATERIALS)}, got {name!r}")
-    c10, mu, alpha = _values(p, "c10"), _values(p, "mu"), _values(p, "alpha")
-    c01 = _finite("c01", p["c01"])
-    if name == "ogden":
-        if c10 != DEFAULT_C10:
-            raise ValueError(f"c10 = {','.join(map(str, c10))} does not apply to material=ogden (it takes mu "
-                             "and alpha); set material=neo_hookean or mooney_rivlin to use c10")
-        if c01 != 0.0:
-            raise ValueError(f"c01 = {p['c01']} applies only to material=mooney_rivlin, not ogden")
-        if not mu or len(mu) != len(alpha) or len(mu) > MAX_OGDEN_TERMS:
-            raise ValueError(f"material=ogden needs mu and alpha of equal length, 1 to {MAX_OGDEN_TERMS} terms; "
-                             f"got {len(mu)} mu and {len(alpha)} alpha")
-        for r, (m, a) in enumerate(zip(mu, alpha)):
-            m, a = _finite(f"mu[{r}]", m), _finite(f"alpha[{r}]", a)
-            if a == 0.0 or m * a <= 0.0:
-                raise ValueError(f"Ogden term {r}: mu = {m:g} Pa, alpha = {a:g} must have mu*alpha > 0 "
-                                 "(alpha non-zero, mu of the sign of alpha)")
-    else:
-        for key, v in (("mu", mu), ("alpha", alpha)):
-            if v:
-                raise ValueError(f"{key} = {','.join(map(str, v))} applies only to material=ogden, "
-                                 f"not {name}")
-        if not c10:
-            raise ValueError(f"c10 needs at least one value for material={name}")
-        for v in c10:
-            if _finite("c10", v) <= 0:
-                raise ValueError(f"c10 values must be positive, got {v} (in c10 = {','.join(map(str, c10))})")
-        if len(set(c10)) != len(c10):
-            raise ValueError(f"c10 lists a value twice: {','.join(map(str, c10))}")
-        if name == "mooney_rivlin" and c01 <= 0:
-            raise ValueError(f"material=mooney_rivlin needs c01 > 0, got c01 = {p['c01']}")
-        if name == "neo_hookean" and c01 != 0.0:
-            raise ValueError(f"c01 = {p['c01']} applies only to material=mooney_rivlin, not neo_hookean")
-    cases(p)
-
-
-def check_used(p: dict) -> None:
-    """Refuse a setting (one that differs from its default) that the run would ignore: the
-    dynamic modes' under quasi-static control and conversely, the ramp's beside a
-    ``pressure_table``, ``mass_flow`` beside a ``flow_table``, ``gamma`` of an isothermal gas."""
-    control = p["control"]
-    setting = f"control={control}"
-    if control in DYNAMIC:
-        ignored(p, PARAMETERS, QUASI_STATIC_ONLY + ("max_volume",), setting, "control=volume or pressure")
-    else:
-        ignored(p, PARAMETERS, DYNAMIC_ONLY + HISTORY_ONLY + FLOW_ONLY, setting,
-                "control=pressure_history, flow or both")
-    if control == "volume":
-        ignored(p, PARAMETERS, ("max_pressure",), setting, "control=pressure, pressure_history or both")
-    if control == "pressure":
-        ignored(p, PARAMETERS, ("max_volume",), setting, "control=volume")
-    if control == "flow":
-        ignored(p, PARAMETERS, HISTORY_ONLY + ("max_pressure",), setting, "control=pressure_history or both")
-    if control == "pressure_history":
-        ignored(p, PARAMETERS, FLOW_ONLY, setting, "control=flow or both")
-    if control in ("pressure_history", "both") and p["pressure_table"]:
-        ignored(p, PARAMETERS, ("max_pressure", "rise_time"), f"pressure_table={p['pressure_table']}",
-                "an empty pressure_table (the ramp)")
-    if control in ("flow", "both") and p["flow_table"]:
-        ignored(p, PARAMETERS, ("mass_flow",), f"flow_table={p['flow_table']}", "an empty flow_table")
-    if control in ("flow", "both") and p["gas_law"] == "isothermal":
-        ignored(p, PARAMETERS, ("gamma",), "gas_law=isothermal", "gas_law=adiabatic")
+    check_cases(p, DEFAULT_C10)
 
 
 def size_estimate(p: dict) -> dict:
     """The quarter disk of ``n_rings`` rings (:func:`warpballoon.mesh.disk`), one inflation per case."""
     segments = [max(1, round(0.5 * math.pi * i)) for i in range(1, p["n_rings"] + 1)]
     nodes = 1 + sum(s + 1 for s in segments)
-    n_cases = 1 if p["material"] == "ogden" else len(_values(p, "c10"))
+    n_cases = 1 if p["material"] == "ogden" else len(values_of(p, "c10"))
     steps = p["steps"] + 1
     if p["control"] in DYNAMIC:
         # explicit steps: h_min ≈ 0.4 a / n_rings; one Verlet step costs ~1/500 of a Newton step
-        c = math.sqrt(4.0 * 2.0 * max(map(float, _values(p, "c10")) or (1e5,)) / p["density"])
+        c = math.sqrt(4.0 * 2.0 * max(map(float, values_of(p, "c10")) or (1e5,)) / p["density"])
         dt = p["dt_safety"] * 0.4 * p["radius"] / p["n_rings"] / c
         steps = (p["duration"] / dt) * (2 if p["control"] == "both" else 1) / 500.0
     return {"nodes": nodes, "triangles": 2 * sum(segments) - segments[-1] + 1,
@@ -205,29 +118,6 @@ def kernels(p: dict) -> list:
         return [membrane.membrane_forces_kernel, loads.volume_kernel, loads.pressure_forces_kernel,
                 model.project_kernel, dynamics.half_kick_drift_kernel, dynamics.half_kick_kernel]
     return inflation(p["solver"])
-
-
-def _fmt(values) -> str:
-    return ", ".join(f"{v:g}" for v in values)
-
-
-def cases(p: dict) -> list[tuple[str, str, Material]]:
-    """(case key, human-readable label, material) for every curve of the run."""
-    name = p["material"]
-    if name == "ogden":
-        mu, alpha = _values(p, "mu"), _values(p, "alpha")
-        return [("ogden", f"Ogden μ = ({_fmt(mu)}) Pa, α = ({_fmt(alpha)})",
-                 make_material("ogden", mu=tuple(map(float, mu)), alpha=tuple(map(float, alpha))))]
-    out = []
-    for c10 in _values(p, "c10"):
-        c10 = float(c10)
-        if name == "neo_hookean":
-            out.append((f"c10_{c10:g}", f"neo-Hookean C10 = {c10:g} Pa", make_material(name, c10=c10)))
-        else:
-            c01 = float(p["c01"])
-            out.append((f"c10_{c10:g}_c01_{c01:g}", f"Mooney-Rivlin C10 = {c10:g} Pa, C01 = {c01:g} Pa",
-                        make_material(name, c10=c10, c01=c01)))
-    return out
 
 
 def reference_curve(material, p: dict, progress: bool, case: str) -> DiskCurve:

@@ -14,9 +14,10 @@ from tqdm import tqdm
 from .. import observables as obs
 from ..io import Recorder, read_time_series
 from ..loads import ControlVolumeGas, GaugeGas
-from ..materials import Material
+from ..materials import MAX_OGDEN_TERMS, Material, make_material
 from ..model import Control, State
 from ..plots import plot_panels
+from ..scene import ignored
 from ..reference.clamped_disk import DiskCurve
 from ..setups import clamped_disk_model
 from ..solvers.dynamics import EnergyLedger, explicit_run, stable_time_step, verlet_init
@@ -88,6 +89,115 @@ def dynamic_report(case: str, mode: str, res: dict, c: dict) -> str:
             f"p vs ODE p(h) {'n/a' if err is None else f'{100 * err:.2f} %'}, "
             f"energy balance {100 * (res['energy_balance_error'] or 0):.3f} % of the work in, "
             f"{res['wall_time_s']:.1f} s")
+
+
+# --- the scene's cases and settings -----------------------------------------------------
+
+MATERIALS = ("neo_hookean", "mooney_rivlin", "ogden")
+DYNAMIC = ("pressure_history", "flow", "both")
+QUASI_STATIC_ONLY = ("steps", "solver", "tol")
+DYNAMIC_ONLY = ("density", "damping", "duration", "dt_safety", "output_dt", "burst_stretch", "instability_margin")
+HISTORY_ONLY = ("rise_time", "pressure_table")
+FLOW_ONLY = ("mass_flow", "flow_table", "gas_temperature", "gamma", "gas_law", "ambient_pressure", "chamber_volume")
+
+
+def values_of(p: dict, key: str) -> tuple:
+    v = p[key]
+    return tuple(v) if isinstance(v, (list, tuple, np.ndarray)) else (v,)
+
+
+def _fmt(values) -> str:
+    return ", ".join(f"{v:g}" for v in values)
+
+
+def cases(p: dict) -> list[tuple[str, str, Material]]:
+    """(case key, human-readable label, material) for every curve of the run."""
+    name = p["material"]
+    if name == "ogden":
+        mu, alpha = values_of(p, "mu"), values_of(p, "alpha")
+        return [("ogden", f"Ogden μ = ({_fmt(mu)}) Pa, α = ({_fmt(alpha)})",
+                 make_material("ogden", mu=tuple(map(float, mu)), alpha=tuple(map(float, alpha))))]
+    out = []
+    for c10 in values_of(p, "c10"):
+        c10 = float(c10)
+        if name == "neo_hookean":
+            out.append((f"c10_{c10:g}", f"neo-Hookean C10 = {c10:g} Pa", make_material(name, c10=c10)))
+        else:
+            c01 = float(p["c01"])
+            out.append((f"c10_{c10:g}_c01_{c01:g}", f"Mooney-Rivlin C10 = {c10:g} Pa, C01 = {c01:g} Pa",
+                        make_material(name, c10=c10, c01=c01)))
+    return out
+
+
+def check_cases(p: dict, default_c10: tuple) -> None:
+    """The material of the bubble scene's parameters ``p``: one Ogden case (``mu``, ``alpha``)
+    or a list of C10 values (with one ``c01`` for Mooney-Rivlin), no constant the material
+    ignores (``default_c10`` is the scene's default list)."""
+    name = p["material"]
+    if name not in MATERIALS:
+        raise ValueError(f"material must be one of {', '.join(MATERIALS)}, got {name!r}")
+    c10, mu, alpha = values_of(p, "c10"), values_of(p, "mu"), values_of(p, "alpha")
+    c01 = float(p["c01"])
+    if name == "ogden":
+        if c10 != default_c10:
+            raise ValueError(f"c10 = {','.join(map(str, c10))} does not apply to material=ogden (it takes mu "
+                             "and alpha); set material=neo_hookean or mooney_rivlin to use c10")
+        if c01 != 0.0:
+            raise ValueError(f"c01 = {p['c01']} applies only to material=mooney_rivlin, not ogden")
+        if not mu or len(mu) != len(alpha) or len(mu) > MAX_OGDEN_TERMS:
+            raise ValueError(f"material=ogden needs mu and alpha of equal length, 1 to {MAX_OGDEN_TERMS} terms; "
+                             f"got {len(mu)} mu and {len(alpha)} alpha")
+        for r, (m, a) in enumerate(zip(mu, alpha)):
+            m, a = float(m), float(a)
+            if a == 0.0 or m * a <= 0.0:
+                raise ValueError(f"Ogden term {r}: mu = {m:g} Pa, alpha = {a:g} must have mu*alpha > 0 "
+                                 "(alpha non-zero, mu of the sign of alpha)")
+    else:
+        for key, v in (("mu", mu), ("alpha", alpha)):
+            if v:
+                raise ValueError(f"{key} = {','.join(map(str, v))} applies only to material=ogden, "
+                                 f"not {name}")
+        if not c10:
+            raise ValueError(f"c10 needs at least one value for material={name}")
+        for v in c10:
+            if v <= 0:
+                raise ValueError(f"c10 values must be positive, got {v} (in c10 = {','.join(map(str, c10))})")
+        if len(set(c10)) != len(c10):
+            raise ValueError(f"c10 lists a value twice: {','.join(map(str, c10))}")
+        if name == "mooney_rivlin" and c01 <= 0:
+            raise ValueError(f"material=mooney_rivlin needs c01 > 0, got c01 = {p['c01']}")
+        if name == "neo_hookean" and c01 != 0.0:
+            raise ValueError(f"c01 = {p['c01']} applies only to material=mooney_rivlin, not neo_hookean")
+    cases(p)
+
+
+def check_used(p: dict, parameters: list) -> None:
+    """Refuse a setting (one that differs from its default) that the run would ignore: the
+    dynamic modes' under quasi-static control and conversely, the ramp's beside a
+    ``pressure_table``, ``mass_flow`` beside a ``flow_table``, ``gamma`` of an isothermal gas."""
+    control = p["control"]
+    setting = f"control={control}"
+    if control in DYNAMIC:
+        ignored(p, parameters, QUASI_STATIC_ONLY + ("max_volume",), setting, "control=volume or pressure")
+    else:
+        ignored(p, parameters, DYNAMIC_ONLY + HISTORY_ONLY + FLOW_ONLY, setting,
+                "control=pressure_history, flow or both")
+    if control == "volume":
+        ignored(p, parameters, ("max_pressure",), setting, "control=pressure, pressure_history or both")
+    if control == "pressure":
+        ignored(p, parameters, ("max_volume",), setting, "control=volume")
+    if control == "flow":
+        ignored(p, parameters, HISTORY_ONLY + ("max_pressure",), setting, "control=pressure_history or both")
+    if control == "pressure_history":
+        ignored(p, parameters, FLOW_ONLY, setting, "control=flow or both")
+    if control in ("pressure_history", "both") and p["pressure_table"]:
+        ignored(p, parameters, ("max_pressure", "rise_time"), f"pressure_table={p['pressure_table']}",
+                "an empty pressure_table (the ramp)")
+    if control in ("flow", "both") and p["flow_table"]:
+        ignored(p, parameters, ("mass_flow",), f"flow_table={p['flow_table']}", "an empty flow_table")
+    if control in ("flow", "both") and p["gas_law"] == "isothermal":
+        ignored(p, parameters, ("gamma",), "gas_law=isothermal", "gas_law=adiabatic")
+
 
 
 # --- the dynamic runs (seed 002 section 5) -------------------------------------------
