@@ -13,9 +13,8 @@ its μ (:class:`warpballoon.reference.PlatesReferences`).
 Outputs of a run: ``observables.csv`` (per step: plate force N, pressure Pa, volume m³,
 contact and equator radii m, contact area m², penetration m, gas-law drift, stick and slip
 nodes, slip front m, the references' values), ``profile_<d>cm.csv`` (stretches and radius ρ
-against the reference polar angle, with the references'), ``vtu/``, ``final_shape.png``,
-``<quantity>.png``; beside the runs ``table2.csv`` (Table 2: l/r0 of the runs, the reference,
-the paper), ``profiles_<d>cm.png`` (Figs. 4, 5).  Choices and findings: docs/seed000.md.
+against the reference polar angle), ``vtu/``, ``final_shape.png``, ``<quantity>.png``; beside
+the runs ``table2.csv`` (Table 2), ``profiles_<d>cm.png`` (Figs. 4, 5).  See docs/seed000.md.
 """
 
 from __future__ import annotations
@@ -36,7 +35,8 @@ from warpballoon.materials import make_material
 from warpballoon.model import Control, Model
 from warpballoon.plots import render_surface
 from warpballoon.reference import PlatesReferences, constant_pressure_reach, describe_constant_pressure
-from warpballoon.scene import Param, length, positive, script_main
+from warpballoon.cli import script_main
+from warpballoon.scene import Param, length, positive
 from warpballoon.setups import inflation, sphere_model
 from warpballoon.solvers.loadstep import StepFailed, continuation
 from warpballoon.studies import seed000

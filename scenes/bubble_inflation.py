@@ -28,7 +28,8 @@ from warpballoon.reference.clamped_disk import DiskCurve
 from warpballoon.studies.seed002 import (DYNAMIC, DynamicFigures, cases, check_cases, check_dynamic, check_used,
                                          compare_quasi_static, dynamic_inflation, dynamic_report, dynamic_summary,
                                          quasi_static_report, values_of)
-from warpballoon.scene import Param, length, positive, script_main
+from warpballoon.cli import script_main
+from warpballoon.scene import Param, length, positive
 from warpballoon.setups import clamped_disk_model, dome_guess, inflation
 from warpballoon.solvers.loadstep import continuation
 

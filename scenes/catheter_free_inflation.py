@@ -20,7 +20,8 @@ from warpballoon.materials import Ogden
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.papers import cite
-from warpballoon.scene import Param, at_least, check_accuracy, length, positive, script_main
+from warpballoon.cli import script_main
+from warpballoon.scene import Param, at_least, check_accuracy, length, positive
 from warpballoon.setups import inflation, tube_model
 from warpballoon.solvers.loadstep import continuation
 

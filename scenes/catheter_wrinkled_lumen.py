@@ -18,8 +18,7 @@ balloon free, against the cylinder reference), ``lumped_estimates.csv`` (Appendi
 ``maxima.csv``, ``baf_ccf.png`` (Fig. 5), ``cross_sections.png`` (Fig. 6) and
 ``free_inflation.png``; with continuum tissue ``direct_pressurisation.csv`` and
 ``fig7d_dense_stress.png``; with ``vtu`` the series ``vtu/`` (and ``vtu_tissue/``).
-Sweeps add ``fig5_*.png``, ``fig7_maxima.png``, ``findings.md`` and the tissue
-comparisons (Fig. 9).  The model, its choices and what the runs found: docs/seed001.md.
+Sweeps add ``fig5_*.png``, ``fig7_maxima.png``, ``findings.md``, Fig. 9; see docs/seed001.md.
 """
 
 from __future__ import annotations
@@ -35,7 +34,8 @@ from warpballoon.colliders import WrinkledLumen, query_kernel
 from warpballoon.contact import ContactTerm, contact_forces_kernel
 from warpballoon.io import write_table
 from warpballoon.materials import URETHRA_WALLS, Ogden
-from warpballoon.scene import Param, default_of, ignored, length, positive, script_main
+from warpballoon.cli import script_main
+from warpballoon.scene import Param, default_of, ignored, length, positive
 from warpballoon.sensing import maxima
 from warpballoon.setups import inflation, tube_mesh, tube_model
 from warpballoon.solvers.loadstep import continuation

@@ -15,8 +15,9 @@ from warpballoon.io import Recorder
 from warpballoon.materials import make_material
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import sphere_limit_point, sphere_pressure
+from warpballoon.cli import script_main
 from warpballoon.scene import (Param, at_least, caution, check_accuracy, check_material, ignored, length, one_of,
-                               positive, script_main)
+                               positive)
 from warpballoon.setups import inflation, sphere_model
 from warpballoon.solvers.loadstep import continuation
 

@@ -231,7 +231,7 @@ def test_overwrite_never_takes_a_foreign_summary_for_a_run(tmp_path):
     a run of ours: refused, even with --overwrite, and every file stays."""
     import json
 
-    from warpballoon.scene import BadInput, prepare_folder
+    from warpballoon.rundir import BadInput, prepare_folder
 
     folder = tmp_path / "thesis"
     (folder / "sub").mkdir(parents=True)

@@ -9,7 +9,8 @@ from scipy.interpolate import interp1d
 
 from warpballoon.materials import make_material
 from warpballoon.reference import PlatesProblem, constant_pressure_reach, sphere_pressure
-from warpballoon.scene import execute, run_reporting
+from warpballoon.cli import run_reporting
+from warpballoon.scene import execute
 from warpballoon.studies.seed000 import PAPER_TABLE2
 
 import warpballoon.scenes.balloon_between_plates as plates

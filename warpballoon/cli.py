@@ -13,8 +13,7 @@ import numpy as np
 from . import __version__
 from . import scene as _scene
 from .io import write_table
-from .scene import (EXIT_CODES, BadInput, Param, add_run_arguments, at_least, check_material, describe, length,
-                    one_of, positive, resolve, run_reporting)
+from .scene import BadInput, Param, at_least, check_material, describe, execute, length, one_of, positive, resolve
 
 
 _MATERIAL = [Param("material", "neo_hookean", "-", "neo_hookean, mooney_rivlin or ogden"),
@@ -57,6 +56,63 @@ REFERENCES = {
                Param("max_contact_angle", 0.9, "-", "largest contact angle, rad (the last row)"),
                Param("points", 46, "-", "number of rows (stick-slip: load steps of its march)")],
 }
+
+
+def add_run_arguments(ap: argparse.ArgumentParser, default_out: str | None) -> None:
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a parameter (repeatable), e.g. --set n=8 --set material=ogden; "
+                         "`warpballoon list` shows every key with its default and unit")
+    ap.add_argument("--out", default=default_out, metavar="DIR",
+                    help="folder for observables.csv, summary.json, VTU and pictures"
+                         + (f" (default: {default_out})" if default_out else " (default: results/SCENE)")
+                         + "; a folder holding an earlier run is refused unless --overwrite")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="replace the run already in --out: its files are removed first")
+    ap.add_argument("--allow-large", action="store_true",
+                    help="run even when the mesh's estimated memory exceeds the free memory")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                    help="show Warp's and VTK's start-up messages and warnings")
+
+
+def script_main(scene, argv=None) -> int:
+    """``python scenes/NAME.py --set key=value ... --out DIR``."""
+    ap = argparse.ArgumentParser(prog=f"{scene.NAME}.py", description=scene.DESCRIPTION,
+                                 epilog=describe(scene) + "\n\n" + EXIT_CODES,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_run_arguments(ap, f"results/{scene.NAME}")
+    a = ap.parse_args(argv)
+    return run_reporting(scene, a.set, a.out, not a.no_progress, overwrite=a.overwrite,
+                         allow_large=a.allow_large, verbose=getattr(a, "verbose", False))
+
+
+EXIT_CODES = "exit codes: 0 ok, 1 the run failed (its results so far are kept), 2 bad input " \
+             "(nothing written), 130 interrupted"
+
+
+def run_reporting(scene, sets, out, progress=True, overwrite=False, allow_large=False, verbose=None) -> int:
+    """Run ``scene`` as the CLI does: its report lines, or one error line; the exit code."""
+    if verbose is not None:
+        _scene.VERBOSE = verbose
+    try:
+        _scene.quiet_start(_scene.VERBOSE)
+        summary = execute(scene, sets, out, progress, overwrite=overwrite, allow_large=allow_large)
+    except KeyboardInterrupt as exc:
+        folder = getattr(exc, "results_folder", None)
+        print("interrupted" + (f": results so far are in {folder}" if folder else ""), file=sys.stderr)
+        return 130
+    except Exception as exc:
+        folder = getattr(exc, "results_folder", None)
+        if folder is None:  # refused before anything was written
+            print(f"error: {exc}" if isinstance(exc, ValueError) else f"error: {type(exc).__name__}: {exc}",
+                  file=sys.stderr)
+            return 2 if isinstance(exc, ValueError) else 1
+        print(f"error: {type(exc).__name__}: {exc}\nresults so far are in {folder}", file=sys.stderr)
+        return 1
+    for line in summary.get("report", []):
+        print(line)
+    print(f"results written to {out}")
+    return 0
 
 
 def describe_references() -> str:

@@ -330,8 +330,9 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
     before any run for bad input (``allow_large`` lets a forward run past the size check).
     A fit cut off by ``max_nfev`` forward runs still writes its best point, with
     ``converged`` false and the status ``not_converged``."""
-    from .io import list_files, versions, write_json, write_table
-    from .scene import SUMMARY_FORMAT, check_parameters, open_folder, resolve, run_record
+    from .io import versions, write_json, write_table
+    from .rundir import SUMMARY_FORMAT, list_files, open_folder, run_record, write_summary
+    from .scene import check_parameters, resolve
     from .sweep import cluster_address, dask_client
 
     names = parse_fit(fit_text, scene)
@@ -378,7 +379,7 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
                    "sensors": str(sensors), "fit": names, "noise_added": noise, "seed": seed, "versions": versions(),
                    "status": "running", "run": run_record(kept)}
         try:
-            write_json(out / "summary.json", summary)
+            write_summary(out, summary)
             log = open(out / "progress.log", "w")
         except OSError as exc:
             raise BadInput(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
@@ -448,7 +449,7 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
             log.close()
             summary["wall_time_s"] = time.perf_counter() - t0
             summary["run"]["files"] = sorted(set(list_files(out)) - set(kept) | {"summary.json"})
-            write_json(out / "summary.json", summary)
+            write_summary(out, summary)
 
 
 def _fit_all(scene, jobs: dict, meas, client, say, max_nfev: int = 40, logs: Path | None = None) -> dict:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import platform
 from pathlib import Path
 
@@ -219,51 +218,3 @@ class Recorder:
 
     def __exit__(self, *exc):
         self.close()
-
-
-def list_files(folder: Path) -> list[str]:
-    """Every file under ``folder`` as a sorted relative POSIX path; symbolic links are
-    listed as files and never followed."""
-    folder = Path(folder)
-    found = []
-    for root, dirs, files in os.walk(folder, followlinks=False):
-        rel = Path(root).relative_to(folder)
-        found += [(rel / f).as_posix() for f in files]
-        found += [(rel / d).as_posix() for d in dirs if os.path.islink(os.path.join(root, d))]
-    return sorted(found)
-
-
-def _inside(root: str, path: Path) -> bool:
-    parent = os.path.realpath(path.parent)
-    return parent == root or parent.startswith(root + os.sep)
-
-
-def remove_run_files(folder: Path, files: list[str] | None, keep: list[str] = ()) -> list[str]:
-    """Remove an earlier run's files from ``folder``: those in ``files`` (the list its
-    ``summary.json`` recorded when it ended) or, for a run that never ended (killed), every
-    file but ``keep`` (the files that were there before it started); then the folders
-    that became empty.  Nothing outside ``folder`` is touched: paths that are absolute,
-    climb out with ``..`` or lead through a link out of the folder are skipped, links are
-    removed, not followed.  Returns the files left in ``folder``."""
-    folder = Path(folder)
-    root = os.path.realpath(folder)
-    if isinstance(files, list) and all(isinstance(f, str) for f in files):
-        doomed = set(files) | {"summary.json", "summary.json.tmp"}
-    else:
-        doomed = set(list_files(folder)) - set(keep)
-    emptied: set[Path] = set()
-    for rel in sorted(doomed):
-        parts = Path(rel).parts
-        if not parts or Path(rel).is_absolute() or ".." in parts:
-            continue
-        path = folder / rel
-        if not _inside(root, path):
-            continue
-        if path.is_symlink() or path.is_file():
-            path.unlink()
-            emptied.update(Path(rel).parents)
-    for rel in sorted(emptied - {Path(".")}, key=lambda d: -len(d.parts)):  # deepest first
-        sub = folder / rel
-        if sub.is_dir() and not sub.is_symlink() and not any(sub.iterdir()):
-            sub.rmdir()
-    return list_files(folder)

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from .papers import PAPERS
-from .scene import BadInput, read_summary
+from .rundir import BadInput, read_summary
 from .studies.plan import VERDICTS, Claim
 
 STUDIES = {f"seed{k}": f"warpballoon.studies.seed{k}" for k in PAPERS}

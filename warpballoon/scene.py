@@ -9,7 +9,7 @@ A scene follows :class:`warpballoon.protocol.Scene` (``NAME``, ``DESCRIPTION``,
    written before all of that passes;
 2. checks the folder: a new or empty folder is used as is; a folder that holds another
    run (a ``summary.json`` of ours) is refused unless ``overwrite``, and then that run's
-   files are removed first (see :func:`warpballoon.io.remove_run_files`); a folder that
+   files are removed first (see :func:`warpballoon.rundir.remove_run_files`); a folder that
    is not empty and holds no run of ours (a summary.json written by this function, with
    its record of the files that were there before) is always refused;
 3. writes ``summary.json`` with status ``running`` (a run killed outright stays
@@ -22,22 +22,19 @@ Exit codes of :func:`run_reporting` (and the CLI): 0 ok, 2 bad input (nothing wr
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import os
-import platform
 import sys
 import time
 import traceback
 import warnings
 from dataclasses import dataclass
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 from . import kernels, linalg
-from .io import list_files, remove_run_files, versions, write_json
+from .io import versions
+from .rundir import SUMMARY_FORMAT, BadInput, list_files, open_folder, run_record, write_summary
 from .solvers.loadstep import SnapThrough
 
 # Measured with spherical_balloon (Newton, PARDISO, 2 load steps, n = 80 … 240, i.e. 3.3k …
@@ -58,10 +55,6 @@ class Param:
     unit: str
     help: str
     allow_inf: bool | None = None  # None: when the default is inf, or the help gives inf a meaning
-
-
-class BadInput(ValueError):
-    """Refused before anything was written (exit code 2)."""
 
 
 class RunWarning(UserWarning):
@@ -307,81 +300,6 @@ def check_size(scene, p: dict, allow_large: bool = False) -> dict | None:
     return est
 
 
-# --- the output folder ----------------------------------------------------------------------
-
-SUMMARY_FORMAT = "warpballoon-run/1"
-
-
-def read_summary(folder: Path) -> dict | None:
-    """The folder's ``summary.json`` when it is one of ours: written by :func:`execute`
-    (``format`` and a ``run`` record with the files that were there before it started)."""
-    try:
-        s = json.loads((Path(folder) / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
-    if not (isinstance(s, dict) and s.get("format") == SUMMARY_FORMAT and "status" in s):
-        return None
-    run = s.get("run")
-    if not (isinstance(run, dict) and isinstance(run.get("preexisting"), list)
-            and all(isinstance(f, str) for f in run["preexisting"])):
-        return None
-    return s
-
-
-def _alive(pid) -> bool:
-    if not isinstance(pid, int) or pid <= 0 or pid == os.getpid():
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:
-        return True
-    return True
-
-
-def prepare_folder(out: Path, overwrite: bool = False) -> list[str]:
-    """Refuse (:class:`BadInput`) or clear ``out`` as the module notes say; returns the
-    files that stay in it (a user's files kept beside a replaced run)."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise BadInput(f"--out {out} is a file, not a folder")
-    if not out.exists():
-        return []
-    files = list_files(out)
-    if not files and not any(out.iterdir()):
-        return []
-    old = read_summary(out)
-    if old is None:
-        raise BadInput(f"--out {out} is not empty and holds no warpballoon run (no summary.json); "
-                       f"choose a new or empty folder (--overwrite only replaces an earlier run)")
-    run = old.get("run") if isinstance(old.get("run"), dict) else {}
-    if old.get("status") == "running" and run.get("host") == platform.node() and _alive(run.get("pid")):
-        raise BadInput(f"--out {out}: a run is still writing there (pid {run['pid']})")
-    if not overwrite:
-        what = f"{old.get('scene', 'a')} run, status {old.get('status')}"
-        raise BadInput(f"--out {out} already holds a run ({what}); pass --overwrite to replace it "
-                       f"(its files are removed first) or choose another folder")
-    return remove_run_files(out, run.get("files"), run.get("preexisting") or [])
-
-
-def open_folder(out: Path, overwrite: bool = False) -> list[str]:
-    """:func:`prepare_folder`, then create ``out``; returns the files that stay in it."""
-    kept = prepare_folder(out, overwrite)
-    try:
-        Path(out).mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BadInput(f"cannot create the output folder {out}: {exc.strerror or exc}") from exc
-    return kept
-
-
-def run_record(kept: list[str]) -> dict:
-    """The ``run`` entry of a summary.json: who writes the folder, since when, and what was
-    there before (``--overwrite`` keeps those)."""
-    return {"pid": os.getpid(), "host": platform.node(),
-            "started": datetime.now(timezone.utc).isoformat(timespec="seconds"), "preexisting": kept}
-
-
 def describe(scene) -> str:
     lines = [f"{scene.NAME}: {scene.DESCRIPTION}"]
     for p in scene.PARAMETERS:
@@ -421,7 +339,7 @@ def execute(scene, sets, out, progress: bool = True, overwrite: bool = False, al
                   f"and {_fmt_bytes(estimate['memory_bytes'])}", file=sys.stderr)
     summary.update(kernels.preload(scene, params))  # compiled before the run's clock starts
     try:
-        write_json(out / "summary.json", summary)
+        write_summary(out, summary)
     except OSError as exc:
         raise BadInput(f"cannot write to the output folder {out}: {exc.strerror or exc}") from exc
     t0 = time.perf_counter()
@@ -459,7 +377,7 @@ def execute(scene, sets, out, progress: bool = True, overwrite: bool = False, al
             summary["run"]["files"] = sorted(set(list_files(out)) - set(kept) | {"summary.json"})
         except OSError:
             pass
-        write_json(out / "summary.json", summary)
+        write_summary(out, summary)
     return summary
 
 
@@ -512,59 +430,3 @@ def quiet_start(verbose: bool = False) -> None:
 
 
 # --- command line -----------------------------------------------------------------------------
-
-def add_run_arguments(ap: argparse.ArgumentParser, default_out: str | None) -> None:
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override a parameter (repeatable), e.g. --set n=8 --set material=ogden; "
-                         "`warpballoon list` shows every key with its default and unit")
-    ap.add_argument("--out", default=default_out, metavar="DIR",
-                    help="folder for observables.csv, summary.json, VTU and pictures"
-                         + (f" (default: {default_out})" if default_out else " (default: results/SCENE)")
-                         + "; a folder holding an earlier run is refused unless --overwrite")
-    ap.add_argument("--overwrite", action="store_true",
-                    help="replace the run already in --out: its files are removed first")
-    ap.add_argument("--allow-large", action="store_true",
-                    help="run even when the mesh's estimated memory exceeds the free memory")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    ap.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
-                    help="show Warp's and VTK's start-up messages and warnings")
-
-
-def script_main(scene, argv=None) -> int:
-    """``python scenes/NAME.py --set key=value ... --out DIR``."""
-    ap = argparse.ArgumentParser(prog=f"{scene.NAME}.py", description=scene.DESCRIPTION,
-                                 epilog=describe(scene) + "\n\n" + EXIT_CODES,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_run_arguments(ap, f"results/{scene.NAME}")
-    a = ap.parse_args(argv)
-    return run_reporting(scene, a.set, a.out, not a.no_progress, overwrite=a.overwrite,
-                         allow_large=a.allow_large, verbose=getattr(a, "verbose", False))
-
-
-EXIT_CODES = "exit codes: 0 ok, 1 the run failed (its results so far are kept), 2 bad input " \
-             "(nothing written), 130 interrupted"
-
-
-def run_reporting(scene, sets, out, progress=True, overwrite=False, allow_large=False, verbose=None) -> int:
-    global VERBOSE
-    if verbose is not None:
-        VERBOSE = verbose
-    try:
-        quiet_start(VERBOSE)
-        summary = execute(scene, sets, out, progress, overwrite=overwrite, allow_large=allow_large)
-    except KeyboardInterrupt as exc:
-        folder = getattr(exc, "results_folder", None)
-        print("interrupted" + (f": results so far are in {folder}" if folder else ""), file=sys.stderr)
-        return 130
-    except Exception as exc:
-        folder = getattr(exc, "results_folder", None)
-        if folder is None:  # refused before anything was written
-            print(f"error: {exc}" if isinstance(exc, ValueError) else f"error: {type(exc).__name__}: {exc}",
-                  file=sys.stderr)
-            return 2 if isinstance(exc, ValueError) else 1
-        print(f"error: {type(exc).__name__}: {exc}\nresults so far are in {folder}", file=sys.stderr)
-        return 1
-    for line in summary.get("report", []):
-        print(line)
-    print(f"results written to {out}")
-    return 0

@@ -44,7 +44,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from .io import jsonable, list_files, write_json
+from .io import jsonable, write_json
+from .rundir import list_files, write_summary
 from .scene import BadInput
 
 
@@ -197,7 +198,7 @@ def write_run(folder: Path, files: dict[str, bytes]) -> None:
     replacing an earlier attempt's run there.  summary.json goes first with status
     ``copying`` (a sweep cut off while copying leaves a run that the next one replaces, not
     a folder of unknown files), last with the run's own."""
-    from .scene import prepare_folder
+    from .rundir import prepare_folder
 
     for rel in files:
         if Path(rel).is_absolute() or ".." in Path(rel).parts:
@@ -205,12 +206,12 @@ def write_run(folder: Path, files: dict[str, bytes]) -> None:
     summary = json.loads(files["summary.json"])
     summary["run"]["preexisting"] = prepare_folder(folder, overwrite=True)
     folder.mkdir(parents=True, exist_ok=True)
-    write_json(folder / "summary.json", {**summary, "status": "copying"})
+    write_summary(folder, {**summary, "status": "copying"})
     for rel, data in files.items():
         if rel != "summary.json":
             (folder / rel).parent.mkdir(parents=True, exist_ok=True)
             (folder / rel).write_bytes(data)
-    write_json(folder / "summary.json", summary)
+    write_summary(folder, summary)
 
 
 def _number(v) -> bool:
@@ -313,7 +314,7 @@ def _remove_earlier_sweep(out: Path, pending: list) -> None:
     removed as ``run --overwrite`` removes one (a user's files in them stay), and its table;
     but not the folders of ``pending`` runs: each is replaced when its new run comes back
     (a folder left with a user's files and no run could not take it)."""
-    from .scene import prepare_folder, read_summary
+    from .rundir import prepare_folder, read_summary
 
     again = {job[0] for job in pending}
     for name in _earlier_rows(out, {}):
@@ -351,7 +352,7 @@ def _canonical_grid(scene, grid: dict[str, list[str]], base: list[str]) -> dict[
 
 def _runnable(folder: Path) -> str | None:
     """Why a run cannot be written into ``folder``, or None (new, empty, or a run of ours)."""
-    from .scene import read_summary
+    from .rundir import read_summary
 
     if not folder.exists() or (folder.is_dir() and (read_summary(folder) is not None or not any(folder.iterdir()))):
         return None
