@@ -11,6 +11,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from . import __version__
+from .papers import PAPERS
 from . import scene as _scene
 from .io import write_table
 from .scene import BadInput, Param, at_least, check_material, describe, execute, length, one_of, positive, resolve
@@ -204,6 +205,16 @@ def add_cluster_arguments(ap: argparse.ArgumentParser) -> None:
                     help="the scheduler file of an existing Dask cluster (dask scheduler --scheduler-file FILE)")
 
 
+def _command(sub, name: str, help: str, description: str) -> argparse.ArgumentParser:
+    return sub.add_parser(name, help=help, description=description, epilog=EXIT_CODES,
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def _progress_and_verbose(parser: argparse.ArgumentParser, quiet: dict) -> None:
+    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("-v", "--verbose", **quiet)
+
+
 def main(argv=None) -> int:
     from . import scenes
     from .scenes import load_scene
@@ -234,12 +245,10 @@ def main(argv=None) -> int:
                    help="replace an earlier sweep in --out (its runs are removed first) instead of resuming it")
     w.add_argument("--allow-large", action="store_true",
                    help="run even when a run's estimated memory or time exceeds the limits")
-    w.add_argument("--no-progress", action="store_true")
-    w.add_argument("-v", "--verbose", **quiet)
-    i = sub.add_parser("identify", help="fit scene parameters to measured sensor readings",
-                       description="Fit continuous scene parameters to a sensors.csv (Gauss-Newton / Levenberg-"
-                                   "Marquardt with exact path gradients), optionally enumerating a discrete one.",
-                       epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _progress_and_verbose(w, quiet)
+    i = _command(sub, "identify", "fit scene parameters to measured sensor readings",
+                 "Fit continuous scene parameters to a sensors.csv (Gauss-Newton / Levenberg-Marquardt with exact "
+                 "path gradients), optionally enumerating a discrete one.")
     i.add_argument("scene", metavar="SCENE", help="one of: " + ", ".join(scenes.names()))
     i.add_argument("--sensors", required=True, metavar="FILE", help="sensors.csv as the scene writes it")
     i.add_argument("--fit", required=True, metavar="NAME1,NAME2,...", help="continuous parameters to fit; "
@@ -265,19 +274,16 @@ def main(argv=None) -> int:
                    help="fit even when a forward run's estimated memory or time exceeds the limits")
     i.add_argument("--out", required=True)
     i.add_argument("--overwrite", action="store_true", help="replace an earlier run in --out")
-    i.add_argument("--no-progress", action="store_true")
-    i.add_argument("-v", "--verbose", **quiet)
-    g = sub.add_parser("reproduce", help="run a paper's study and write REPORT.md (ours beside the paper's)",
-                       description="Run the study of one of the papers (sweeps on Dask) and write DIR/REPORT.md: "
-                                   "for every table, figure and claim, the paper's value, ours and a verdict.",
-                       epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    g.add_argument("paper", choices=["seed000", "seed001", "seed002"])
+    _progress_and_verbose(i, quiet)
+    g = _command(sub, "reproduce", "run a paper's study and write REPORT.md (ours beside the paper's)",
+                 "Run the study of one of the papers (sweeps on Dask) and write DIR/REPORT.md: for every table, "
+                 "figure and claim, the paper's value, ours and a verdict.")
+    g.add_argument("paper", choices=[f"seed{k}" for k in PAPERS])
     g.add_argument("--out", required=True)
     g.add_argument("--quick", action="store_true", help="small meshes and few runs (minutes; for a first look)")
     g.add_argument("--workers", type=int, default=2, help="local single-threaded worker processes")
     g.add_argument("--overwrite", action="store_true", help="rerun every sweep instead of resuming")
-    g.add_argument("--no-progress", action="store_true")
-    g.add_argument("-v", "--verbose", **quiet)
+    _progress_and_verbose(g, quiet)
     f = sub.add_parser("reference", help="write a reference curve as CSV",
                        description="Write a reference curve as CSV.",
                        epilog=f"cases, their keys, defaults and units:\n\n{describe_references()}\n\n{EXIT_CODES}",
