@@ -1,11 +1,10 @@
-"""Pictures: simulated curves against references (matplotlib) and renders of shapes (pyvista).
+"""Pictures: simulated curves against references (matplotlib) and renders of shapes (VTK).
 
 Both are writers, imported only by scenes and the CLI.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -54,53 +53,124 @@ def _font_file() -> str | None:
 def render_surface(path: Path, points: np.ndarray, triangles: np.ndarray, cell_values: np.ndarray,
                    label: str, mirror: tuple[bool, bool, bool] = (False, False, False), *,
                    title: str | None = None, bar_label: str | None = None) -> None:
-    """Off-screen render of the deformed membrane coloured by a per-triangle field.
+    """Off-screen render (PNG, 900 × 700) of the deformed membrane coloured by a per-triangle field.
 
     ``label`` names the field (the array name); ``bar_label`` is the colour bar's title, a
     name with its unit such as "largest principal stretch λ1 [-]" (default: ``label``);
     ``title`` is written above the picture (the case, the state).  ``mirror`` reflects a
     symmetric partial model across x = 0, y = 0, z = 0 so the picture shows the whole
-    balloon.
+    balloon.  VTK directly: pyvista's import alone cost 0.7 s, a sixth of the demo.
     """
-    os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
-    import pyvista as pv
+    import textwrap
 
-    pv.OFF_SCREEN = True
+    import vtkmodules.vtkRenderingFreeType  # noqa: F401 -- registers the text renderer
+    import vtkmodules.vtkRenderingOpenGL2  # noqa: F401 -- registers the render window
+    from matplotlib import colormaps
+    from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
+    from vtkmodules.vtkCommonCore import vtkLookupTable, vtkPoints
+    from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
+    from vtkmodules.vtkIOImage import vtkPNGWriter
+    from vtkmodules.vtkRenderingAnnotation import vtkScalarBarActor
+    from vtkmodules.vtkRenderingCore import (vtkActor, vtkPolyDataMapper, vtkRenderer, vtkRenderWindow, vtkTextActor,
+                                             vtkWindowToImageFilter)
+
     pts, tris, vals = [points], [triangles], [cell_values]
     for axis, on in enumerate(mirror):
         if not on:
             continue
         n = len(pts)
         for k in range(n):
-            p = pts[k].copy()
-            p[:, axis] *= -1.0
-            pts.append(p)
+            q = pts[k].copy()
+            q[:, axis] *= -1.0
+            pts.append(q)
             tris.append(tris[k][:, ::-1])
             vals.append(vals[k])
-    offset = np.cumsum([0] + [len(p) for p in pts[:-1]])
+    offset = np.cumsum([0] + [len(q) for q in pts[:-1]])
     faces = np.concatenate([np.hstack([np.full((len(t), 1), 3), t + o]) for t, o in zip(tris, offset)])
-    mesh = pv.PolyData(np.concatenate(pts), faces.ravel())
-    mesh.cell_data[label] = np.concatenate(vals)
+    xyz, values = np.concatenate(pts).astype(float), np.concatenate(vals).astype(float)
+    mesh = vtkPolyData()
+    vertices = vtkPoints()
+    vertices.SetData(numpy_to_vtk(xyz, deep=True))
+    mesh.SetPoints(vertices)
+    cells = vtkCellArray()
+    cells.SetCells(len(faces), numpy_to_vtkIdTypeArray(faces.ravel().astype(np.int64), deep=True))
+    mesh.SetPolys(cells)
+    scalars = numpy_to_vtk(values, deep=True)
+    scalars.SetName(label)
+    mesh.GetCellData().SetScalars(scalars)
+    low, high = float(np.min(values)), float(np.max(values))
+    lut = vtkLookupTable()
+    lut.SetNumberOfTableValues(256)
+    for k, rgba in enumerate(colormaps["viridis"](np.linspace(0.0, 1.0, 256))):
+        lut.SetTableValue(k, *rgba)
+    lut.SetTableRange(low, high)
+    mapper = vtkPolyDataMapper()
+    mapper.SetInputData(mesh)
+    mapper.SetLookupTable(lut)
+    mapper.SetScalarModeToUseCellData()
+    mapper.SetScalarRange(low, high)
+    actor = vtkActor()
+    actor.SetMapper(mapper)
+    actor.GetProperty().EdgeVisibilityOn()
+    actor.GetProperty().SetEdgeColor(0.27, 0.27, 0.27)
+    actor.GetProperty().SetLineWidth(0.3)
     font = _font_file()
-    plotter = pv.Plotter(off_screen=True, window_size=(900, 700))
-    bar = {"title": bar_label or label, "vertical": False, "position_x": 0.2, "position_y": 0.05, "width": 0.6,
-           "height": 0.1, "title_font_size": 18, "label_font_size": 14, "fmt": "%.3g"}
-    plotter.add_mesh(mesh, scalars=label, show_edges=True, edge_color="#444444", line_width=0.3,
-                     cmap="viridis", scalar_bar_args=bar)
-    plotter.scalar_bar.SetTextPositionToPrecedeScalarBar()  # tick labels below the bar, title above
-    if font is not None:
-        for prop in (plotter.scalar_bar.GetTitleTextProperty(), plotter.scalar_bar.GetLabelTextProperty()):
+
+    def text(prop, size):
+        prop.SetColor(0.0, 0.0, 0.0)
+        prop.SetFontSize(size)
+        prop.ShadowOff()
+        if font is not None:
             prop.SetFontFamily(4)  # VTK_FONT_FILE
             prop.SetFontFile(font)
-    if title:
-        import textwrap
 
-        text = {"font_file": font} if font is not None else {}
-        plotter.add_text("\n".join(textwrap.wrap(title, 62)), position="upper_edge", font_size=10, color="black",
-                         **text)
-    plotter.view_isometric()
-    plotter.screenshot(str(path))
-    plotter.close()
+    def caption(words, size, x, y, top):
+        actor2d = vtkTextActor()
+        actor2d.SetInput(words)
+        text(actor2d.GetTextProperty(), size)
+        actor2d.GetTextProperty().SetJustificationToCentered()
+        if top:
+            actor2d.GetTextProperty().SetVerticalJustificationToTop()
+        actor2d.GetPositionCoordinate().SetCoordinateSystemToNormalizedViewport()
+        actor2d.SetPosition(x, y)
+        return actor2d
+
+    bar = vtkScalarBarActor()
+    bar.SetLookupTable(lut)
+    bar.SetOrientationToHorizontal()
+    bar.SetTextPositionToPrecedeScalarBar()  # tick labels below the bar; its title, above, is a caption
+    bar.SetPosition(0.2, 0.02)
+    bar.SetWidth(0.6)
+    bar.SetHeight(0.1)
+    bar.SetLabelFormat("%.3g")
+    bar.UnconstrainedFontSizeOn()
+    text(bar.GetLabelTextProperty(), 14)
+    renderer = vtkRenderer()
+    renderer.SetBackground(1.0, 1.0, 1.0)
+    renderer.AddActor(actor)
+    renderer.AddViewProp(bar)
+    renderer.AddViewProp(caption(bar_label or label, 18, 0.5, 0.125, top=False))
+    if title:
+        renderer.AddViewProp(caption("\n".join(textwrap.wrap(title, 62)), 22, 0.5, 0.98, top=True))
+    centre = 0.5 * (xyz.min(axis=0) + xyz.max(axis=0))
+    camera = renderer.GetActiveCamera()  # isometric: looking along −(1, 1, 1), z up
+    camera.SetFocalPoint(*centre)
+    camera.SetPosition(*(centre + np.ptp(xyz, axis=0).max() * np.ones(3)))
+    camera.SetViewUp(0.0, 0.0, 1.0)
+    renderer.ResetCamera()
+    window = vtkRenderWindow()
+    window.SetOffScreenRendering(1)
+    window.SetSize(900, 700)
+    window.AddRenderer(renderer)
+    window.Render()
+    grab = vtkWindowToImageFilter()
+    grab.SetInput(window)
+    grab.Update()
+    writer = vtkPNGWriter()
+    writer.SetFileName(str(path))
+    writer.SetInputConnection(grab.GetOutputPort())
+    writer.Write()
+    window.Finalize()
 
 
 def plot_panels(path: Path, panels: list[dict], xlabel: str, ylabel: str, title: str = "", columns: int = 4) -> None:
