@@ -1,4 +1,4 @@
-"""Benchmark of the reverse identification (issue 12): prints JSON.
+"""Benchmark of the reverse identification: prints JSON.
 
 On synthetic sensors of the catheter scene (12 wrinkles, 0.5 µm, continuum tissue, average
 set, 0–3 kPa; ``--quick``: 0–1 kPa): the wall time of one forward run, of one forward run

@@ -1,4 +1,4 @@
-"""The identification study of issue 12, end to end through the command line: synthetic
+"""The identification study, end to end through the command line: synthetic
 sensors from the catheter scene (12 wrinkles, 0.5 µm, continuum tissue, 0–3 kPa) for the
 average set, sample 1 and two sets of our own (one fibre-dominated); tissue_c, tissue_k1 and aspect fitted from
 0.5× and 2× their values (2×: with a profile scan of aspect first), clean and with 1 %

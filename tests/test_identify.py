@@ -1,4 +1,4 @@
-"""Reverse identification (issue 12): path sensitivities against finite differences of whole
+"""Reverse identification: path sensitivities against finite differences of whole
 runs, a fit through the command line, and bad input refused before any run."""
 
 import json

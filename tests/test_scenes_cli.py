@@ -94,7 +94,7 @@ def test_script_refuses_an_earlier_run_unless_overwrite(tmp_path):
 
 
 def test_bubble_pictures_label_each_case_and_share_its_colour(tmp_path, monkeypatch):
-    """Finding 10 of issue 11: the render had no title and a bare field name on its colour
+    """The render had no title and a bare field name on its colour
     bar; the simulation and the reference of one case had different colours."""
     import warpballoon.scenes.bubble_inflation as bubble
     from warpballoon.scene import execute
@@ -123,7 +123,7 @@ def test_bubble_pictures_label_each_case_and_share_its_colour(tmp_path, monkeypa
 
 
 def test_the_numpy_floor_admits_what_the_code_calls():
-    """Finding 9 of issue 11: ``np.trapezoid`` (numpy >= 2.0) under a floor of 1.24."""
+    """``np.trapezoid`` (numpy >= 2.0) under a floor of 1.24."""
     import re
     import tomllib
     from pathlib import Path

@@ -1,4 +1,4 @@
-"""Seed 000 Table 2 (issue 11): which modelling assumption the paper's theory row makes, the
+"""Seed 000 Table 2: which modelling assumption the paper's theory row makes, the
 absolute-pressure gas option, and the refusal of gas=constant with the default material."""
 
 import csv
