@@ -92,3 +92,24 @@ def test_panels_take_their_own_y_labels_and_open_markers(tmp_path, monkeypatch):
     assert [ax.get_ylabel() for ax in found["axes"]] == ["max BAF", "shared"]
     line = found["axes"][0].get_lines()[0]
     assert line.get_marker() == "s" and line.get_markerfacecolor() == "none"
+
+
+def test_render_surface_writes_the_picture_without_deprecated_vtk_calls(tmp_path):
+    """The render on VTK directly: a 900 × 700 PNG of the mirrored octant, with no call VTK
+    has deprecated (SetCells was, in 9.6)."""
+    import warnings
+
+    from PIL import Image
+
+    from warpballoon.mesh import sphere
+    from warpballoon.plots import render_surface
+
+    m = sphere(1.0, 3, octants=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        render_surface(tmp_path / "s.png", m.vertices, m.triangles, 3.0 + 1e-3 * np.arange(m.n_triangles), "x",
+                       mirror=(True, True, True), title="a title", bar_label="stretch [-]")
+    img = np.asarray(Image.open(tmp_path / "s.png").convert("RGB"))
+    assert img.shape == (700, 900, 3)
+    centre = img[250:450, 350:550].reshape(-1, 3)
+    assert (np.abs(centre.astype(int) - 255).sum(axis=1) > 60).mean() > 0.9  # the balloon fills the middle

@@ -356,7 +356,8 @@ def simulate_sensors(build, p: dict, pressures, fit=(), rel_step: float = 1e-4) 
     pressure maximum) when a step does not converge."""
     check_identification(p)
     pressures = np.asarray(pressures, float)
-    mat, _, model, contact, _, _ = build(p)
+    mat, free, model, contact, _, _ = build(p)
+    built = [free, model]  # closed at the end: a fit builds four more per parameter for every forward run
     columns = sensor_columns(p)
     no_touch = np.zeros(model.n_nodes, bool)
 
@@ -368,7 +369,8 @@ def simulate_sensors(build, p: dict, pressures, fit=(), rel_step: float = 1e-4) 
     for name in fit:
         v = parameter_value(p, name)
         h = rel_step * abs(v)
-        plus, minus = (build({**p, name: v + s * h})[2] for s in (1.0, -1.0))
+        (_, f_plus, plus, *_), (_, f_minus, minus, *_) = (build({**p, name: v + s * h}) for s in (1.0, -1.0))
+        built += [f_plus, plus, f_minus, minus]
         perts.append(Perturbation(name, h, plus, minus, strain_reader(plus), strain_reader(minus)))
     sensors = balloon_sensors(p, model)
     strains = np.zeros((len(pressures), len(columns[0])))
@@ -384,8 +386,12 @@ def simulate_sensors(build, p: dict, pressures, fit=(), rel_step: float = 1e-4) 
 
     guess = start_guess(model, mat, p, pressures[loaded[0]], limit=0.5 * p["distance"],
                         state=vessel.start(model, prestretched(p).x))
-    continuation(model, guess, "pressure", pressures[loaded], relax_iter=2000, max_iter=CONTINUUM_NEWTON_ITER,
-                 on_step=on_step, tol=vessel.TISSUE_TOL)
+    try:
+        continuation(model, guess, "pressure", pressures[loaded], relax_iter=2000, max_iter=CONTINUUM_NEWTON_ITER,
+                     on_step=on_step, tol=vessel.TISSUE_TOL)
+    finally:
+        for m in built:
+            m.close()
     return {"strains": strains, "jacobian": jac, "contacts": contacts, "columns": columns[0]}
 
 
