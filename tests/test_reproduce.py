@@ -98,3 +98,18 @@ def test_reproduce_seed001_quick_writes_the_report_and_the_papers_figures(tmp_pa
     assert (out / "continuum" / "fig5_12wrinkles_continuum_average.png").exists()
     assert (out / "continuum" / "fig9_tissue_sets.png").exists()
     assert "report in" in r.stdout
+
+
+def test_a_folder_with_other_files_or_another_papers_report_is_refused(tmp_path):
+    (tmp_path / "mine.txt").write_text("the user's")
+    with pytest.raises(ValueError, match=r"holds mine.txt, which no reproduction of seed002 wrote"):
+        rep.reproduce("seed002", tmp_path, quick=True, progress=False)
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "REPORT.md").write_text("# Reproduction of seed 000\n")
+    with pytest.raises(ValueError, match="another paper's reproduction"):
+        rep.reproduce("seed002", other, quick=True, progress=False)
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(ValueError, match="is a file, not a folder"):
+        rep.reproduce("seed002", tmp_path / "afile", quick=True, progress=False)
+    assert (tmp_path / "mine.txt").read_text() == "the user's" and sorted(p.name for p in other.iterdir()) == ["REPORT.md"]

@@ -39,8 +39,10 @@ def reproduce(paper: str, out, quick: bool = False, workers: int = 2, progress: 
 
     module = study(paper)
     out = Path(out)
+    plan = module.plan(quick)
+    check_folder(out, paper, plan)
     runs, times, failed = {}, {}, []
-    for s in module.plan(quick):
+    for s in plan:
         t0 = time.perf_counter()
         rows = sweep(s.scene, s.grid, out / s.name, s.sets, workers, progress=progress, overwrite=overwrite)
         times[s.name] = time.perf_counter() - t0
@@ -53,6 +55,23 @@ def reproduce(paper: str, out, quick: bool = False, workers: int = 2, progress: 
     claims = module.claims(runs, out)
     write_report(out / "REPORT.md", paper, claims, times, failed, quick)
     return claims
+
+
+def check_folder(out: Path, paper: str, plan: list) -> None:
+    """Refuse (BadInput) an ``out`` that is a file, or holds anything but this paper's sweeps
+    and report: a reproduction writes ``REPORT.md`` there, and never over a user's files or
+    another paper's report."""
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"--out {out} is a file, not a folder")
+    if not out.is_dir():
+        return
+    other = sorted(p.name for p in out.iterdir() if p.name not in {s.name for s in plan} | {"REPORT.md"})
+    if other:
+        raise BadInput(f"--out {out} holds {', '.join(other[:3])}{' …' if len(other) > 3 else ''}, which no "
+                       f"reproduction of {paper} wrote; choose a new or empty folder")
+    report = out / "REPORT.md"
+    if report.exists() and not report.read_text().startswith(f"# Reproduction of seed {paper.removeprefix('seed')}"):
+        raise BadInput(f"--out {out} holds another paper's reproduction; choose a new or empty folder")
 
 
 def write_report(path: Path, paper: str, claims: list[Claim], times: dict, failed: list[str], quick: bool) -> None:
