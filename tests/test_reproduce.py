@@ -113,3 +113,25 @@ def test_a_folder_with_other_files_or_another_papers_report_is_refused(tmp_path)
     with pytest.raises(ValueError, match="is a file, not a folder"):
         rep.reproduce("seed002", tmp_path / "afile", quick=True, progress=False)
     assert (tmp_path / "mine.txt").read_text() == "the user's" and sorted(p.name for p in other.iterdir()) == ["REPORT.md"]
+
+
+@pytest.mark.slow
+def test_ctrl_c_of_a_reproduction_says_how_to_resume(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import time
+
+    out = tmp_path / "rep"
+    proc = subprocess.Popen([sys.executable, "-m", "warpballoon.cli", "reproduce", "seed002", "--quick", "--out",
+                             str(out), "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    t0 = time.time()
+    while not (out / "quasi_static").exists() and time.time() - t0 < 120:
+        time.sleep(0.2)
+    time.sleep(2.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert f"interrupted: finished runs are kept in {out}; run the same command again to resume" in stderr

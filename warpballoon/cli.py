@@ -361,7 +361,12 @@ def _reproduce(a) -> int:
     _scene.quiet_start(a.verbose)
     if a.workers < 1:
         raise BadInput("--workers must be >= 1")
-    claims = reproduce(a.paper, a.out, a.quick, a.workers, not a.no_progress, a.overwrite)
+    try:
+        claims = reproduce(a.paper, a.out, a.quick, a.workers, not a.no_progress, a.overwrite)
+    except KeyboardInterrupt:
+        print(f"interrupted: finished runs are kept in {a.out}; run the same command again to resume",
+              file=sys.stderr)
+        return 130
     counts = {v: sum(c.verdict == v for c in claims) for v in ("reproduced", "differs", "not reproducible")}
     print(", ".join(f"{n} {v}" for v, n in counts.items()) + f"; report in {Path(a.out) / 'REPORT.md'}")
     return 0
