@@ -74,7 +74,7 @@ PARAMETERS = [
 
 def check(p: dict) -> None:
     """Every parameter and combination, before anything is written; messages name the key."""
-    positive(p, "radius", "thickness", "max_volume", "max_pressure")
+    positive(p, "max_volume", "max_pressure")
     length(p, "radius", "thickness")
     if not p["thickness"] < p["radius"]:
         raise ValueError(f"thickness {p['thickness']} m must be far below the radius {p['radius']} m (a membrane)")

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warpballoon import solid, vessel
+from warpballoon import observables as obs, solid, vessel
 from warpballoon.colliders import WrinkledLumen, query_kernel
 from warpballoon.contact import ContactTerm, contact_forces_kernel
 from warpballoon.io import write_table
@@ -201,8 +201,8 @@ def build(p: dict):
                           distance="euclidean" if p["tissue"] == "rigid" else "radial")
     angle = solid.sector_angle(p["wrinkles"])
     sector = tube_mesh(r0, length, n_s, 1, angle)
-    x, e = sector.vertices, sector.edges()
-    allowed = p["penetration"] * float(np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1).mean())
+    x = sector.vertices
+    allowed = p["penetration"] * obs.mean_edge_length(sector, x)
     if p["tissue"] == "rigid":
         contact = ContactTerm(sector, lumen, friction=0.0)
         contact.calibrate(x, p["max_pressure"], allowed)

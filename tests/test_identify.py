@@ -246,3 +246,31 @@ def test_prestretch_of_a_soft_matrix_with_stiff_fibres_converges():
     st = vessel.prestretch(tm, wall)
     assert st.residual < vessel.TISSUE_TOL
     assert 0.5 * p["mean_radius"] < vessel.lumen_radii(tm, st.x).min() < p["mean_radius"]
+
+
+def test_a_scene_without_the_optional_check_identification_hook_is_identified(tmp_path):
+    """``check_identification`` is optional in the protocol: a registered scene without it
+    must be fitted, not fail with an AttributeError.  Its strains are x · p / 1e4."""
+    import types
+
+    from warpballoon.identify import identify
+    from warpballoon.protocol import check_scene
+    from warpballoon.scene import Param
+
+    def simulate_sensors(p, pressures, fit=()):
+        pr = np.asarray(pressures, float)
+        strains = (p["x"] * pr / 1e4)[:, None]
+        return {"strains": strains, "jacobian": (pr / 1e4)[:, None, None], "contacts": np.zeros((len(pr), 0)),
+                "columns": ["s_strain"]}
+
+    scene = types.SimpleNamespace(
+        NAME="linear", DESCRIPTION="strain proportional to pressure",
+        PARAMETERS=[Param("x", 1.0, "-", "the factor"), Param("max_pressure", 1e3, "Pa", "last pressure")],
+        check=lambda p: None, run=lambda p, out, progress=True: {}, FIT_PARAMETERS={"x": lambda p: (0.0, np.inf)},
+        parameter_value=lambda p, name: p[name], sensor_columns=lambda p: (["s_strain"], []),
+        simulate_sensors=simulate_sensors)
+    check_scene(scene)
+    sensors = tmp_path / "sensors.csv"
+    sensors.write_text("pressure_Pa,s_strain\n0,0\n500,0.125\n1000,0.25\n")
+    record = identify(scene, str(sensors), "x", [], tmp_path / "fit", progress=False)
+    assert record["converged"] and record["parameters"]["x"]["value"] == pytest.approx(2.5, rel=1e-6)

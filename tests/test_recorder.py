@@ -58,3 +58,11 @@ def test_a_shared_table_stays_open_for_the_next_case(model, tmp_path):
     table.close()
     assert [(r["case"], r["step"]) for r in rows_of(tmp_path / "obs.csv")] == [("a", "0"), ("a", "1"), ("b", "0"),
                                                                                 ("b", "1")]
+
+
+def test_write_table_leaves_a_value_not_reached_empty(tmp_path):
+    """The catheter's maxima are None when nothing touched: ``float(None)`` used to raise."""
+    from warpballoon.io import write_table
+
+    write_table(tmp_path / "t.csv", {"max_baf": [None, 1.25], "final_baf": [float("nan"), 1.0]})
+    assert rows_of(tmp_path / "t.csv") == [{"max_baf": "", "final_baf": ""}, {"max_baf": "1.25", "final_baf": "1"}]

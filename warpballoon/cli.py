@@ -356,7 +356,7 @@ def _identify(a) -> int:
 
 
 def _reproduce(a) -> int:
-    from .reproduce import reproduce
+    from .reproduce import reproduce, tally
 
     _scene.quiet_start(a.verbose)
     if a.workers < 1:
@@ -367,8 +367,7 @@ def _reproduce(a) -> int:
         print(f"interrupted: finished runs are kept in {a.out}; run the same command again to resume",
               file=sys.stderr)
         return 130
-    counts = {v: sum(c.verdict == v for c in claims) for v in ("reproduced", "differs", "not reproducible")}
-    print(", ".join(f"{n} {v}" for v, n in counts.items()) + f"; report in {Path(a.out) / 'REPORT.md'}")
+    print(f"{tally(claims)}; report in {Path(a.out) / 'REPORT.md'}")
     return 0
 
 

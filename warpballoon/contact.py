@@ -383,10 +383,6 @@ class ContactTerm(ContactTermBase):
         collider posed at ``load``."""
         return self.collider.query(x[self.nodes_np], load)
 
-    def node_gaps(self, x: np.ndarray, load: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """(contact nodes, their signed gaps (m)) at positions x."""
-        return self.nodes_np, self.gaps(x, load)[0]
-
     def nodal_forces(self, x: np.ndarray, control: Control | None = None,
                      history: ContactHistory | None = None) -> np.ndarray:
         """Force (N) the collider exerts on each contact node, normal and friction, (m, 3),

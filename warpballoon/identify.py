@@ -351,12 +351,13 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
                        f"leave it out")
     sets = list(sets) + [f"max_pressure={float(meas.pressures[-1])!r}"]
     candidates = [None] if disc is None else disc[1]
-    checked = []
+    checked, check_more = [], getattr(scene, "check_identification", None)  # an optional hook
     for v in candidates:  # every candidate's parameters are checked before any run
         extra = [] if v is None else [f"{disc[0]}={v}"]
         p, _ = check_parameters(scene, sets + extra, allow_large)
         try:
-            scene.check_identification(p)
+            if check_more is not None:
+                check_more(p)
         except ValueError as exc:
             raise BadInput(str(exc)) from None
         checked.append(p)

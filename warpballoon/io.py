@@ -64,16 +64,6 @@ class VTUSeries:
                            cell_data={k: [np.asarray(v)] for k, v in cell_data.items()})
         mesh.write(self.folder / name)
         self.entries.append((time, name))
-        self._write_collection()
-
-    def retime(self, times) -> None:
-        """Give the frames written so far the times ``times`` (e.g. the simulated seconds of
-        an explicit run, whose recorder numbers them by step)."""
-        self.entries = [(float(t), name) for t, (_, name) in zip(times, self.entries)]
-        if self.entries:
-            self._write_collection()
-
-    def _write_collection(self) -> None:
         rows = "\n".join(f'    <DataSet timestep="{t:.10g}" part="0" file="{f}"/>' for t, f in self.entries)
         (self.folder / "series.pvd").write_text(
             '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
@@ -147,13 +137,13 @@ def write_json(path: Path, data: dict) -> None:
 
 
 def write_table(path: Path, columns: dict) -> None:
-    """A CSV from equal-length columns {name: values}."""
+    """A CSV from equal-length columns {name: values}; None (a value not reached) is an empty cell."""
     names = list(columns)
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)
         for row in zip(*(columns[n] for n in names)):
-            w.writerow([_cell(float(v)) for v in row])
+            w.writerow([_cell(None if v is None else float(v)) for v in row])
 
 
 class Recorder:
@@ -203,7 +193,7 @@ class Recorder:
         lam = obs.stretches(self.model, state)
         sig = obs.cauchy_stresses(self.model, state)
         x = state.x[self.body.nodes]
-        self.vtu.write(float(row.get("step", len(self.vtu.entries))), x,
+        self.vtu.write(float(row.get("time_s", row.get("step", len(self.vtu.entries)))), x,
                        {"displacement_m": x - self.body.mesh.vertices, **(point_data or {})},
                        {"stretch_1": lam[:, 0], "stretch_2": lam[:, 1], "thickness_m": obs.thickness(self.model, state),
                         "cauchy_stress_1_Pa": sig[:, 0], "cauchy_stress_2_Pa": sig[:, 1]})

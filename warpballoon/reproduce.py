@@ -26,10 +26,7 @@ STUDIES = {f"seed{k}": f"warpballoon.studies.seed{k}" for k in PAPERS}
 def study(paper: str):
     if paper not in STUDIES:
         raise BadInput(f"unknown paper {paper!r}; choose from {', '.join(STUDIES)}")
-    module = importlib.import_module(STUDIES[paper])
-    if not hasattr(module, "plan"):
-        raise BadInput(f"{paper}: no reproduction study yet")
-    return module
+    return importlib.import_module(STUDIES[paper])
 
 
 def reproduce(paper: str, out, quick: bool = False, workers: int = 2, progress: bool = True,
@@ -53,7 +50,7 @@ def reproduce(paper: str, out, quick: bool = False, workers: int = 2, progress: 
             else:
                 failed.append(f"{s.name}/{r['folder']}: {r.get('error') or r['status']}")
     claims = module.claims(runs, out)
-    write_report(out / "REPORT.md", paper, claims, times, failed, quick)
+    write_report(out / "REPORT.md", paper, claims, times, failed, quick, workers)
     return claims
 
 
@@ -74,18 +71,23 @@ def check_folder(out: Path, paper: str, plan: list) -> None:
         raise BadInput(f"--out {out} holds another paper's reproduction; choose a new or empty folder")
 
 
-def write_report(path: Path, paper: str, claims: list[Claim], times: dict, failed: list[str], quick: bool) -> None:
+def tally(claims: list[Claim]) -> str:
+    """"3 reproduced, 1 differs, 0 not reproducible": the claims counted by verdict."""
+    return ", ".join(f"{sum(c.verdict == v for c in claims)} {v}" for v in VERDICTS)
+
+
+def write_report(path: Path, paper: str, claims: list[Claim], times: dict, failed: list[str], quick: bool,
+                 workers: int) -> None:
     seed = paper.removeprefix("seed")
-    counts = {v: sum(c.verdict == v for c in claims) for v in VERDICTS}
     lines = [f"# Reproduction of seed {seed}{' (quick: small meshes, few runs)' if quick else ''}", "",
              f"*{PAPERS[seed]}*", "",
-             ", ".join(f"{n} {v}" for v, n in counts.items()) + f" of {len(claims)} items.", "",
+             tally(claims) + f" of {len(claims)} items.", "",
              "| where | the paper | its value | ours | verdict |", "|---|---|---|---|---|"]
     cell = lambda s: str(s).replace("|", "\\|").replace("\n", " ")  # noqa: E731
     for c in claims:
         verdict = c.verdict + (f" ({c.why})" if c.why else "")
         lines.append(f"| {cell(c.where)} | {cell(c.statement)} | {cell(c.paper)} | {cell(c.ours)} | {cell(verdict)} |")
-    lines += ["", "Wall time (2 workers): " + ", ".join(f"{k} {v:.0f} s" for k, v in times.items()) + "."]
+    lines += ["", f"Wall time ({workers} worker{'s' if workers != 1 else ''}): " + ", ".join(f"{k} {v:.0f} s" for k, v in times.items()) + "."]
     if failed:
         lines += ["", "Runs that failed (their folders say why):", *[f"- {f}" for f in failed]]
     path.write_text("\n".join(lines) + "\n")

@@ -428,5 +428,3 @@ def quiet_start(verbose: bool = False) -> None:
     if rest:
         sys.stderr.write(rest)
 
-
-# --- command line -----------------------------------------------------------------------------

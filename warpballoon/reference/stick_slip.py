@@ -585,6 +585,7 @@ class PlatesReferences:
         prob = PlatesProblem(material, radius, thickness, stretch, **kw)
         self.offset = float(start_gap)
         self.curves, self.exact, self.failed = {}, {}, {}
+        self._fits = {}  # key -> (displacements, {quantity: interpolant}), built on first use
         finite = sorted({m for m in frictions if 0 < m < np.inf})
         no_slip = any(m > 0 for m in frictions)
         angles = np.linspace(0.0, 1.0, 26)
@@ -622,19 +623,19 @@ class PlatesReferences:
         """plate_force (N), contact_radius, equator_radius (m), pressure (Pa), volume (m³)
         and, for a stick–slip key, front_radius (m) at the plate ``displacement`` (m); nan
         outside the traced range."""
-        sols = self.curves[key]
-        d = self.displacements(key)
-        names = ["plate_force", "contact_radius", "equator_radius", "pressure", "volume"]
-        if isinstance(key, tuple):
-            names.append("front_radius")
-        out = {}
-        for name in names:
-            v = np.array([getattr(s, name) for s in sols])
+        if key not in self._fits:  # a run asks at every load step: the interpolants once per curve
+            sols = self.curves[key]
+            names = ["plate_force", "contact_radius", "equator_radius", "pressure", "volume"]
+            if isinstance(key, tuple):
+                names.append("front_radius")
+            d = self.displacements(key)
             # the front jumps where the slip starts or reaches the pole: a cubic would ring there
-            kind = "linear" if name == "front_radius" else "cubic"
-            out[name] = float(interp1d(d, v, kind=kind)(displacement)) if d[0] <= displacement <= d[-1] \
-                else np.nan
-        return out
+            self._fits[key] = d, {name: interp1d(d, np.array([getattr(s, name) for s in sols]),
+                                                 kind="linear" if name == "front_radius" else "cubic")
+                                  for name in names}
+        d, fits = self._fits[key]
+        inside = d[0] <= displacement <= d[-1]
+        return {name: float(fit(displacement)) if inside else np.nan for name, fit in fits.items()}
 
     def profile(self, key, displacement: float) -> dict:
         """The meridian profile (:attr:`PlatesSolution.profile`) at the plate ``displacement``

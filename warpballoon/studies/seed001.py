@@ -176,24 +176,19 @@ def run_direct(p: dict, loads: np.ndarray, deflection: float, out: Path) -> list
     st = model.initial_state()
     st.x = tissue.x.copy()
     st.volume = model.volume(st.x)
-    rows = []
-    writer = ObservablesCSV(out / "direct_pressurisation.csv")
 
     def on_step(k, s):
         m = tissue_measures(model, s.x, tissue.x, copies(p), model.term("tissue").stresses(s.x))
-        row = {"pressure_Pa": s.pressure, **m, "iterations": s.iterations}
-        writer.write(row)
-        rows.append(row)
+        rec.write({"pressure_Pa": s.pressure, **m, "iterations": s.iterations}, s)
         if m["tip_radial_deflection_m"] >= deflection:
             raise _FarEnough
 
-    try:
-        continuation(model, st, "pressure", loads, tol=vessel.TISSUE_TOL, on_step=on_step)
-    except _FarEnough:
-        pass
-    finally:
-        writer.close()
-    return rows
+    with Recorder(out / "direct_pressurisation.csv", model, progress=False) as rec:
+        try:
+            continuation(model, st, "pressure", loads, tol=vessel.TISSUE_TOL, on_step=on_step)
+        except _FarEnough:
+            pass
+    return rec.rows
 
 
 def continuum_results(p: dict, loads: np.ndarray, rows: list[dict], model: Model, contact, out: Path) -> dict:
@@ -565,10 +560,8 @@ def findings(groups: dict) -> str:
         back = all(_number(r, "final_baf") - 1 < 0.5 * (_number(r, "max_baf") - 1) for r in res)
         peaks = [_number(r, "max_baf") for r in res]
         thinner = all(a > b for a, b in zip(peaks, peaks[1:]))
-        th = np.array([m[0]["thickness"] for m in members])
-        excess = np.array(peaks) - 1.0
-        ok = np.isfinite(excess) & (excess > 0)
-        n_fit = f"{np.polyfit(np.log(th[ok]), np.log(excess[ok]), 1)[0]:.2f}" if ok.sum() >= 2 else "–"
+        n = baf_exponent([m[0]["thickness"] for m in members], peaks)
+        n_fit = f"{n:.2f}" if math.isfinite(n) else "–"
         full = [f"{m[0]['thickness'] * 1e6:g} µm" for m, r in zip(members, res) if _number(r, "max_ccf") >= 0.99]
         top = _number(res[0], "max_ccf")
         fall = _number(res[0], "final_ccf") / top if top else np.nan
@@ -610,9 +603,9 @@ def _lumens(runs: dict, sweep: str) -> dict:
     return {w: sorted(v, key=lambda s: s["parameters"]["thickness"]) for w, v in sorted(found.items())}
 
 
-def _exponent(members: list[dict]) -> float:
-    th = np.array([s["parameters"]["thickness"] for s in members])
-    excess = np.array([s["max_baf"] - 1.0 for s in members])
+def baf_exponent(thicknesses, max_bafs) -> float:
+    """n of a least-squares fit max BAF − 1 ∝ BThⁿ (nan with fewer than two peaks above 1)."""
+    th, excess = np.asarray(thicknesses, float), np.asarray(max_bafs, float) - 1.0
     ok = excess > 0
     return float(np.polyfit(np.log(th[ok]), np.log(excess[ok]), 1)[0]) if ok.sum() >= 2 else math.nan
 
@@ -642,7 +635,8 @@ def claims(runs: dict[str, dict], out) -> list[Claim]:
                                  for w, m in lumens.items()),
                        "not reproducible" if not several else "reproduced" if thinner else "differs",
                        "" if several else one))
-    n = {w: _exponent(m) for w, m in lumens.items()}
+    n = {w: baf_exponent([s["parameters"]["thickness"] for s in m], [s["max_baf"] for s in m])
+         for w, m in lumens.items()}
     cubic = all(2.5 <= abs(v) <= 3.5 for v in n.values())
     found.append(Claim("Fig. 7a", "max BAF against BTh: a cubic relation, as a thin plate's", "n = 3 (plate theory)",
                        "fit of max BAF − 1 ∝ BThⁿ: " + ", ".join(f"{w} wrinkles n = {v:.2f}" for w, v in n.items()),

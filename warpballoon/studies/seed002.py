@@ -342,8 +342,6 @@ def dynamic_inflation(p: dict, material: Material, mode: str, csv_writer, out: P
     finally:
         bar.close()
         recorder.close()
-        if recorder.vtu is not None:
-            recorder.vtu.retime([r["time_s"] for r in rows])
     t_wall = time.perf_counter() - t_wall
     last = rows[-1]
     work = last["work_in_J"]
