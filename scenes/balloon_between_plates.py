@@ -34,7 +34,7 @@ from warpballoon.loads import AmbientGas
 from warpballoon.materials import make_material
 from warpballoon.model import Control, Model
 from warpballoon.plots import render_surface
-from warpballoon.reference import PlatesReferences, constant_pressure_reach, describe_constant_pressure
+from warpballoon.reference import PlatesReferences
 from warpballoon.cli import script_main
 from warpballoon.scene import Param, length, positive
 from warpballoon.setups import inflation, sphere_model
@@ -62,6 +62,8 @@ PARAMETERS = [
     Param("steps", 17, "-", "uniform displacement steps (0.63, 2.13 and 4.25 cm are added)"),
     Param("profile_at", (), "m", "plate displacements with meridian profiles (none given: the Table 2 loads "
           "0.63, 2.13, 4.25 cm within max_displacement, else max_displacement)"),
+    Param("profile_at_contact_angle", 0.0, "deg", "also a meridian profile where the contact angle reaches this "
+          "(seed 000 Figs. 4, 5: 60), at each friction's own travel; 0 = none"),
     Param("plate_start_gap", 0.0, "m", "gap between the plate and the pole before the squeeze"),
     Param("penetration", 0.002, "-", "allowed penetration as a fraction of the element size"),
     Param("membrane_law", "tension_field", "-", "tension_field (wrinkling relaxation) or plain"),
@@ -114,22 +116,12 @@ def check(p: dict) -> None:
     bad = [d for d in profile_displacements(p) if not (0 <= d <= p["max_displacement"] + 1e-12)]
     if bad:
         raise ValueError(f"profile_at {bad} m must lie within [0, max_displacement = {p['max_displacement']}] m")
+    mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
     if p["gas"] == "constant":
-        limit = constant_pressure_limit(make_material(p["material"], c10=p["c10"], c01=p["c01"]), p)
+        limit = seed000.constant_pressure_limit(mat, p)
         if limit is not None and p["max_displacement"] > limit[0]:
             raise ValueError(limit[1])
-
-
-def constant_pressure_limit(mat, p: dict) -> tuple[float, str] | None:
-    """How far (m) the plate can push under gas=constant, and why; None where it is not bounded."""
-    info = constant_pressure_reach(mat, p["radius"], p["thickness"], p["stretch"], p["plate_start_gap"])
-    if info is None:
-        return None
-    return info["reach_m"], (
-        f"gas=constant: {describe_constant_pressure(info, p['stretch'], p['material'] + ' balloon')} "
-        f"This is the physics, not the solver: max_displacement = {1e3 * p['max_displacement']:.2f} mm needs a "
-        f"sealed gas — use gas=isothermal or gas=adiabatic — or max_displacement <= "
-        f"{1e3 * info['reach_m']:.2f} mm.")
+    seed000.check_contact_angle(mat, p)
 
 
 def kernels(p: dict) -> list:
@@ -219,7 +211,7 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
             final = continuation(model, st, "displacement", loads, gas=gas, on_step=rec,
                                  record=solver_records["squeeze"])[-1]
         except StepFailed as exc:
-            limit = constant_pressure_limit(mat, p) if p["gas"] == "constant" else None
+            limit = seed000.constant_pressure_limit(mat, p) if p["gas"] == "constant" else None
             if limit is None:
                 raise
             raise ValueError(f"{exc}. {limit[1]}") from exc
@@ -238,11 +230,17 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
 def run(p: dict, out: Path, progress: bool = True) -> dict:
     mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
     mus = p["friction"]
-    refs = seed000.references(mat, p, mus, progress, f"{NAME} ODE references") if p["reference"] else None
-    results = [run_one(p, mu, out if len(mus) == 1 else out / f"mu_{mu:g}", refs, progress) for mu in mus]
+    at_angle = seed000.contact_angle_references(mat, p, mus) if p["profile_at_contact_angle"] else {}
+    travel = {mu: s.plate_displacement + p["plate_start_gap"] for mu, s in at_angle.items()}
+    refs = seed000.references(mat, seed000.with_profile_at(p, travel.values()), mus, progress,
+                              f"{NAME} ODE references") if p["reference"] else None
+    results = [run_one(seed000.with_profile_at(p, [travel[mu]] if mu in travel else []), mu,
+                       out if len(mus) == 1 else out / f"mu_{mu:g}", refs, progress) for mu in mus]
     summary = seed000.summary(p, results, refs)
     seed000.table2(out, p, results)
     seed000.profile_figures(out, p, results, refs)
+    if at_angle:
+        summary["contact_angle_profiles"] = seed000.contact_angle_figures(out, p, results, at_angle, travel)
     return summary
 
 

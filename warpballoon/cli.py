@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -27,8 +28,9 @@ REFERENCE_DESCRIPTIONS = {
     "cylinder": "closed-form p(λθ) of a cylindrical membrane at a fixed axial stretch (hoop_stretch, pressure_Pa)",
     "clamped_disk": "inflation of a clamped disk by the axisymmetric membrane ODEs (pole_stretch, pressure_Pa, "
                     "pole_height_m, volume_m3)",
-    "plates": "a sealed balloon pressed between two plates (seed 000) by the axisymmetric membrane ODEs: "
-              "frictionless (friction=0), stick-slip (0 < friction < inf) or no slip (inf); plate_displacement_m, "
+    "plates": "a sealed balloon pressed between two plates (seed 000) by the axisymmetric membrane ODEs, "
+              "frictionless (friction=0) or no slip (inf), or at 0 < friction < inf Coulomb stick-slip on 400 "
+              "meridian elements; plate_displacement_m, "
               "contact_angle_rad, plate_force_N, contact_radius_m, equator_radius_m, pressure_Pa, volume_m3 "
               "(and front_radius_m, the innermost slipping radius, for stick-slip)",
 }
@@ -55,7 +57,7 @@ REFERENCES = {
                Param("gamma", 1.4, "-", "heat-capacity ratio of the adiabatic gas; inf = a fixed gas volume"),
                Param("ambient_pressure", 0.0, "Pa", "outside pressure the gas law adds: (p + p_amb) V^gamma = const"),
                Param("max_contact_angle", 0.9, "-", "largest contact angle, rad (the last row)"),
-               Param("points", 46, "-", "number of rows (stick-slip: load steps of its march)")],
+               Param("points", 46, "-", "number of rows (0 < friction < inf: equal steps of the plate travel)")],
 }
 
 
@@ -186,10 +188,15 @@ def plates_table(p: dict) -> dict:
             sols = ref.PlatesProblem(*args, **gas).frictionless(np.linspace(0.0, top, n))
         elif np.isinf(mu):
             sols = ref.PlatesProblem(*args, **gas).no_slip(angle_max=top, n_steps=n)
-        else:
-            sols = ref.StickSlipPlates(*args, mu, **gas).curve(angle_max=top, n_steps=n)
-    except RuntimeError as exc:  # the physics leaves the reference's reach (e.g. a reversed slip)
+        else:  # meridian elements: any history (re-sticking, reversed slip), rows equal in travel
+            mer = lambda: ref.MeridianPlates(*args, mu, n_elements=ref.PlatesReferences.MERIDIAN_ELEMENTS, **gas)
+            d_top = mer().at_contact_angle(top).plate_displacement
+            sols = mer().at(np.linspace(0.0, d_top, n + 1)[1:],
+                            n_steps=math.ceil(d_top / ref.PlatesReferences.MERIDIAN_STEP))
+    except RuntimeError as exc:  # the physics leaves the reference's reach
         raise BadInput(f"plates reference: {exc}; try a smaller max_contact_angle") from exc
+    except ValueError as exc:
+        raise BadInput(f"plates reference: {exc}") from exc
     cols = {"plate_displacement_m": "plate_displacement", "contact_angle_rad": "contact_angle",
             "plate_force_N": "plate_force", "contact_radius_m": "contact_radius",
             "equator_radius_m": "equator_radius", "pressure_Pa": "pressure", "volume_m3": "volume"}

@@ -314,8 +314,8 @@ def plot_side_by_side(path: Path, panels: list[dict], xlabel: str, title: str = 
     """One row of panels sharing the x label, each with its own y label.
 
     Each panel: {"ylabel", "curves": [...]}; each curve: x, y, label and optional style
-    ('points': markers joined by a thin line, as for simulated bin means; 'line', the
-    default: a line, as for a reference solution).
+    ('points': markers, as for simulated nodes or bin means; 'line', the default: a line,
+    as for a reference solution) and optional color (a simulation and its reference alike).
     """
     import matplotlib
 
@@ -326,9 +326,9 @@ def plot_side_by_side(path: Path, panels: list[dict], xlabel: str, title: str = 
     for ax, panel in zip(axes[0], panels):
         for c in panel["curves"]:
             if c.get("style") == "points":
-                ax.plot(c["x"], c["y"], "o-", ms=3, label=c["label"])
+                ax.plot(c["x"], c["y"], "o", ms=3, label=c["label"], color=c.get("color"))
             else:
-                ax.plot(c["x"], c["y"], "-", lw=1.2, label=c["label"])
+                ax.plot(c["x"], c["y"], "-", lw=1.2, label=c["label"], color=c.get("color"))
         ax.set_xlabel(xlabel)
         ax.set_ylabel(panel["ylabel"])
         ax.grid(alpha=0.3)

@@ -54,9 +54,9 @@ import numpy as np
 from scipy.interpolate import CubicSpline, interp1d
 from scipy.optimize import brentq, fsolve
 
+from .meridian import PARTIAL, SLIP, STICK, MeridianPlates
 from .plates import PlatesProblem, PlatesSolution, _nan_if_astray
 
-STICK, PARTIAL, SLIP = "stick", "partial", "slip"
 _EPS = 1e-6  # the pole's axis singularity: integrations start at α = ε with ρ = λ0 sin ε
 
 
@@ -563,20 +563,22 @@ def reference_kind(mu: float) -> str:
 
 
 class PlatesReferences:
-    """The ODE references of a squeeze traced once and interpolated in plate displacement:
-    frictionless, no slip (the bounds of every finite μ) and the stick–slip march of each
-    finite μ in ``frictions``, as far as ``max_displacement`` (m) goes.
+    """The references of a squeeze traced once and interpolated in plate displacement: the
+    frictionless and no-slip ODEs (the bounds of every finite μ) and, for each finite μ in
+    ``frictions``, the meridian-element solution of :class:`.MeridianPlates` (it follows any
+    history: re-sticking and reversed slip too), as far as ``max_displacement`` (m) goes.
 
-    The ODE counts the displacement from first touch; a plate that starts ``start_gap`` (m)
-    above the pole touches after that much travel, so every look-up is shifted by it (no
+    The references count the displacement from first touch; a plate that starts ``start_gap``
+    (m) above the pole touches after that much travel, so every look-up is shifted by it (no
     reference before touch).  ``exact_at``: plate displacements (m, with the gap) where the
     stick–slip states are solved at the displacement itself, not taken from the nearest
     step (the meridian profiles).  ``on_step(total)`` is called after each solution with the
-    number of solutions planned so far (it grows once the march's reach is known).  A
-    stick–slip march that fails is left out; ``failed`` holds {μ: why}.
+    number of solutions planned so far.  A reference that fails is left out; ``failed``
+    holds {μ: why}.
     """
 
-    STICK_SLIP_STEPS = 120  # the march's contact-angle steps per 0.9 rad
+    MERIDIAN_ELEMENTS = 400   # force within 5e-5 of the mesh limit (docs/seed000.md)
+    MERIDIAN_STEP = 5e-4      # m of plate travel per step (converged to 1e-5)
 
     def __init__(self, material, radius: float, thickness: float, stretch: float, frictions,
                  max_displacement: float, *, gas: str = "isothermal", gamma: float = 1.4, ambient: float = 0.0,
@@ -588,27 +590,32 @@ class PlatesReferences:
         self._fits = {}  # key -> (displacements, {quantity: interpolant}), built on first use
         finite = sorted({m for m in frictions if 0 < m < np.inf})
         no_slip = any(m > 0 for m in frictions)
-        angles = np.linspace(0.0, 1.0, 26)
-        planned = [len(angles) + (90 if no_slip else 0)]
+        travel = max_displacement - self.offset
+        # the frictionless curve to the contact angle the squeeze reaches (a deep one: 60° is
+        # about 0.1 m for seed 000's balloon), the no-slip march that far with a margin
+        top = 1.0 if travel < 0.95 * prob.frictionless([1.0])[0].plate_displacement else 1.3
+        angles = np.linspace(0.0, top, 26 if top == 1.0 else 34)
+        steps = max(2, math.ceil(travel / self.MERIDIAN_STEP))
+        planned = [len(angles) + len(finite) * steps]
         tick = (lambda s: on_step(planned[0])) if on_step is not None else None
         self.curves["frictionless"] = prob.frictionless(angles, on_step=tick)
         if no_slip:
-            self.curves["no_slip"] = prob.no_slip(angle_max=0.9, n_steps=90, on_step=tick)
-        # the march costs ~0.2 s a step: trace it as far as the squeeze goes (the contact
-        # angle of the frictionless curve at the last displacement, with a margin)
-        reach = np.interp(max_displacement - self.offset, self.displacements("frictionless") - self.offset, angles)
-        angle_max = float(min(0.9, reach + 0.1))
-        steps = max(30, round(self.STICK_SLIP_STEPS * angle_max / 0.9))
-        planned[0] += steps * len(finite)
+            reach = float(np.interp(travel, self.displacements("frictionless") - self.offset, angles))
+            angle_max = min(1.3, reach + 0.1)
+            planned[0] += round(90 * angle_max / 0.9)
+            self.curves["no_slip"] = prob.no_slip(angle_max=angle_max, n_steps=round(90 * angle_max / 0.9),
+                                                  on_step=tick)
+        wanted = sorted(d - self.offset for d in exact_at if d > self.offset)
+        grid = np.union1d(np.linspace(0.0, travel, steps + 1)[1:], wanted)
         for mu in finite:
-            ss = StickSlipPlates(material, radius, thickness, stretch, mu, **kw)
             try:
-                self.curves[("stick_slip", mu)] = ss.curve(angle_max=angle_max, n_steps=steps, on_step=tick)
-                wanted = [d - self.offset for d in exact_at if d > self.offset]
-                self.exact[("stick_slip", mu)] = dict(zip(wanted, ss.at(wanted))) if wanted else {}
+                sols = MeridianPlates(material, radius, thickness, stretch, mu, n_elements=self.MERIDIAN_ELEMENTS,
+                                      **kw).at(grid, n_steps=1, on_step=tick)
             except (RuntimeError, ValueError) as exc:
-                self.curves.pop(("stick_slip", mu), None)
                 self.failed[mu] = str(exc)
+                continue
+            self.curves[("stick_slip", mu)] = sols
+            self.exact[("stick_slip", mu)] = {w: sols[int(np.searchsorted(grid, w))] for w in wanted}
 
     def for_run(self, mu: float) -> dict:
         """{column label: curve key} of the references a run at friction ``mu`` reports."""

@@ -20,6 +20,7 @@ from ..reference.stick_slip import PlatesReferences, reference_kind
 from ..scene import caution, check_accuracy
 from .plan import Claim, Sweep
 
+FIG4_FRICTIONS = (0.0, 0.1, 0.2, 0.3, 0.5, 1.0, math.inf)  # seed 000 Fig. 4's μ, and no slip
 PAPER_TABLE2 = {0.0063: (2.05, 2.08), 0.0213: (2.18, 2.25), 0.0425: (2.34, 2.50)}  # d (m): l/r0 theory, experiment
 QUANTITIES = (("plate_force", "N"), ("contact_radius", "m"), ("equator_radius", "m"), ("pressure", "Pa"))
 # the largest deviation from the reference a run may have before it is flagged: global measures
@@ -191,6 +192,168 @@ def profile_figures(out: Path, p: dict, results: list[dict], refs) -> None:
                           f"Meridian profiles at plate displacement {100 * dp:.2f} cm\n{cite('000', 'Figs. 4, 5')}")
 
 
+def with_profile_at(p: dict, displacements) -> dict:
+    """The parameters with meridian profiles at ``displacements`` (m) besides those of
+    :func:`profile_displacements`."""
+    extra = tuple(displacements)
+    return dict(p, profile_at=tuple(sorted({*profile_displacements(p), *extra}))) if extra else p
+
+
+def constant_pressure_limit(mat, p: dict) -> tuple[float, str] | None:
+    """How far (m) the plate can push under gas=constant, and why; None where it is not bounded."""
+    from ..reference import constant_pressure_reach, describe_constant_pressure
+
+    info = constant_pressure_reach(mat, p["radius"], p["thickness"], p["stretch"], p["plate_start_gap"])
+    if info is None:
+        return None
+    return info["reach_m"], (
+        f"gas=constant: {describe_constant_pressure(info, p['stretch'], p['material'] + ' balloon')} "
+        f"This is the physics, not the solver: max_displacement = {1e3 * p['max_displacement']:.2f} mm needs a "
+        f"sealed gas — use gas=isothermal or gas=adiabatic — or max_displacement <= "
+        f"{1e3 * info['reach_m']:.2f} mm.")
+
+
+# --- Figs. 4-5: the meridian at a given contact angle ------------------------------------------
+
+def check_contact_angle(material, p: dict) -> None:
+    """``profile_at_contact_angle`` (degrees): 0 (none) or inside (0, 90), and reached within
+    ``max_displacement``.  The frictionless balloon needs the least travel to a contact angle
+    (friction holds material back from the plate), so its ODE refuses what no friction
+    reaches; a friction coefficient that needs more travel than allowed is refused when its
+    reference is traced."""
+    theta = p["profile_at_contact_angle"]
+    if theta == 0:
+        return
+    if not 0 < theta < 90:
+        raise ValueError(f"profile_at_contact_angle must lie in (0, 90) degrees (0: none), got {theta}")
+    from ..reference import PlatesProblem
+
+    try:
+        sol = PlatesProblem(material, p["radius"], p["thickness"], p["stretch"], gas=p["gas"], gamma=p["gamma"],
+                            ambient=p["ambient_pressure"]).frictionless(np.linspace(0, math.radians(theta), 12))[-1]
+    except RuntimeError as exc:
+        raise ValueError(f"profile_at_contact_angle = {theta:g}°: the frictionless reference finds no state "
+                         f"there ({exc})") from None
+    need = sol.plate_displacement + p["plate_start_gap"]
+    if need > p["max_displacement"]:
+        raise ValueError(f"profile_at_contact_angle = {theta:g}°: the contact angle is reached at {need:.4g} m of plate "
+                         f"travel even without friction, beyond max_displacement = {p['max_displacement']:g} m; "
+                         f"raise max_displacement (friction needs a few mm more)")
+
+
+def contact_angle_references(material, p: dict, frictions) -> dict:
+    """{μ: :class:`warpballoon.reference.MeridianSolution`} where the contact angle reaches
+    ``profile_at_contact_angle`` (degrees) at friction μ (the plate travel differs per μ;
+    counted from first touch)."""
+    from ..reference import MeridianPlates
+
+    angle = math.radians(p["profile_at_contact_angle"])
+    reach = p["max_displacement"] - p["plate_start_gap"]
+    out = {}
+    for mu in frictions:
+        mer = MeridianPlates(material, p["radius"], p["thickness"], p["stretch"], mu, gas=p["gas"], gamma=p["gamma"],
+                             ambient=p["ambient_pressure"], n_elements=PlatesReferences.MERIDIAN_ELEMENTS)
+        try:
+            out[mu] = mer.at_contact_angle(angle, reach, n_steps=math.ceil(reach / PlatesReferences.MERIDIAN_STEP))
+        except ValueError as exc:
+            raise ValueError(f"profile_at_contact_angle = {p['profile_at_contact_angle']:g}° at mu = {mu:g}: {exc}; "
+                             f"raise max_displacement") from None
+    return out
+
+
+def crossings(curves: dict, lo: float = 0.05, coincide: float = 1e-3, pairs=None) -> list[dict]:
+    """Where each pair of meridian-stretch curves {μ: (α, λα)} crosses (α > ``lo`` rad, away
+    from the pole where all start alike): one row per crossing, {mu_a, mu_b, alpha_rad}.
+    Two curves closer than ``coincide`` (relative) everywhere coincide and do not cross (the
+    no-slip limit is reached at a finite μ); a crossing is a change of sign between parts
+    where the curves stand at least 2 % of their largest distance apart (not noise).
+    ``pairs``: only these (μa, μb), e.g. those whose references do not coincide."""
+    rows = []
+    mus = sorted(curves)
+    grid = np.linspace(lo, 0.5 * np.pi - 0.02, 2000)
+    for i, a in enumerate(mus):
+        for b in mus[i + 1:]:
+            if pairs is not None and (a, b) not in pairs:
+                continue
+            ya, yb = np.interp(grid, *curves[a]), np.interp(grid, *curves[b])
+            diff = ya - yb
+            if np.max(np.abs(diff)) < coincide * np.mean(np.abs(ya)):
+                continue
+            sure = np.flatnonzero(np.abs(diff) > 0.02 * np.max(np.abs(diff)))
+            for j0, j1 in zip(sure, sure[1:]):
+                if np.sign(diff[j0]) == np.sign(diff[j1]):
+                    continue
+                j = j0 + int(np.flatnonzero(np.sign(diff[j0:j1 + 1]) != np.sign(diff[j0]))[0]) - 1
+                t = diff[j] / (diff[j] - diff[j + 1])
+                rows.append({"mu_a": a, "mu_b": b, "alpha_rad": float(grid[j] + t * (grid[j + 1] - grid[j]))})
+    return rows
+
+
+def dividing_point(alpha, stretch) -> float:
+    """The material angle (rad) of the smallest meridian stretch away from the pole: where
+    friction makes λα turn from falling (contact zone) to rising (free meridian)."""
+    alpha, stretch = np.asarray(alpha), np.asarray(stretch)
+    inner = alpha > 0.05
+    return float(alpha[inner][np.argmin(stretch[inner])])
+
+
+def contact_angle_figures(out: Path, p: dict, results: list[dict], refs: dict, travel: dict) -> dict:
+    """Seed 000 Figs. 4-5 at ``profile_at_contact_angle``: ``profiles_<θ>deg.png`` (λα, ρ/r0
+    and Δρ/r0 against the frictionless case, each run beside its meridian reference),
+    ``crossings_reference_<θ>deg.csv`` and ``crossings_warpballoon_<θ>deg.csv`` (every
+    crossing of two λα curves) and
+    ``dividing_points_<θ>deg.csv``; returns the summary's numbers.  ``refs``: {μ: reference
+    state at the angle}, ``travel``: {μ: its plate displacement, m, where the runs' profiles are}."""
+    import matplotlib
+
+    theta = p["profile_at_contact_angle"]
+    tag = f"{theta:g}deg"
+    fe = {r["friction"]: r["profiles"][travel[r["friction"]]] for r in results if travel.get(r["friction"]) in r["profiles"]}
+    base_ref = refs.get(0.0)
+    base_fe = fe.get(0.0)
+    panels = [{"ylabel": "meridian stretch λα", "curves": []}, {"ylabel": "ρ / r0", "curves": []},
+              {"ylabel": "Δρ / r0 against μ = 0", "curves": []}]
+    colors = matplotlib.colormaps["viridis"](np.linspace(0, 0.9, len(refs)))
+    for color, (mu, ref) in zip(colors, sorted(refs.items())):
+        rp = ref.profile
+        lines = [rp["stretch_meridional"], rp["rho"] / p["radius"],
+                 (rp["rho"] - np.interp(rp["alpha"], base_ref.profile["alpha"], base_ref.profile["rho"])) / p["radius"]
+                 if base_ref is not None else None]
+        for panel, y in zip(panels, lines):
+            if y is not None:
+                panel["curves"].append({"x": rp["alpha"], "y": y, "label": f"reference, mu = {mu:g}", "color": color})
+        if mu in fe:
+            prof = fe[mu]
+            dots = [prof["stretch_meridional"], prof["rho_m"] / p["radius"],
+                    (prof["rho_m"] - np.interp(prof["alpha_rad"], base_fe["alpha_rad"], base_fe["rho_m"])) / p["radius"]
+                    if base_fe is not None else None]
+            for panel, y in zip(panels, dots):
+                if y is not None:
+                    panel["curves"].append({"x": prof["alpha_rad"], "y": y, "label": f"warpballoon, mu = {mu:g}",
+                                            "style": "points", "color": color})
+    plot_side_by_side(out / f"profiles_{tag}.png", panels, "reference polar angle α [rad]",
+                      f"Meridian at a contact angle of {theta:g}°\n{cite('000', 'Figs. 4, 5')}", figsize=(15, 4.8))
+    found = {"reference": crossings({mu: (r.profile["alpha"], r.profile["stretch_meridional"]) for mu, r in refs.items()})}
+    # the run's curves of frictions whose references coincide (no slip reached) differ by
+    # the FE's own error only: their "crossings" are noise
+    crossing = {(r["mu_a"], r["mu_b"]) for r in found["reference"]}
+    found["warpballoon"] = crossings({mu: (f["alpha_rad"], f["stretch_meridional"]) for mu, f in fe.items()},
+                                     pairs=crossing)
+    for source, rows in found.items():
+        write_table(out / f"crossings_{source}_{tag}.csv", {k: [r[k] for r in rows] for k in ("mu_a", "mu_b", "alpha_rad")})
+    friction = sorted(mu for mu in refs if mu > 0)
+    div = {"friction": friction, "contact_angle_rad": [refs[mu].contact_angle for mu in friction],
+           "reference_dividing_point_rad": [dividing_point(refs[mu].profile["alpha"],
+                                                           refs[mu].profile["stretch_meridional"]) for mu in friction],
+           "warpballoon_dividing_point_rad": [dividing_point(fe[mu]["alpha_rad"], fe[mu]["stretch_meridional"])
+                                              if mu in fe else None for mu in friction]}
+    write_table(out / f"dividing_points_{tag}.csv", div)
+    span = lambda rows: [min(r["alpha_rad"] for r in rows), max(r["alpha_rad"] for r in rows)] if rows else None
+    return {"contact_angle_deg": theta, "crossing_interval_rad": {k: span(v) for k, v in found.items()},
+            "crossings": {k: len(v) for k, v in found.items()}, "dividing_points_rad": div,
+            "plate_displacement_m": {f"{mu:g}": r.plate_displacement for mu, r in refs.items()}}
+
+
 # --- the reproduction (warpballoon reproduce seed000) ----------------------------------------
 
 def plan(quick: bool) -> list[Sweep]:
@@ -198,7 +361,10 @@ def plan(quick: bool) -> list[Sweep]:
     does not say) at the two ends of friction (0, no slip: it does not say either), and
     the stiffest gas of all, a fixed volume (γ = inf), which bounds what any gas reaches."""
     sets = ["friction=0,inf", "vtu=false"] + (["n=16"] if quick else [])
-    return [Sweep("table2", "balloon_between_plates", ["gas=isothermal,adiabatic"], sets)]
+    fig4 = ["vtu=false", "max_displacement=0.11", "steps=40", "profile_at_contact_angle=60"] + \
+        (["n=16", "friction=0,0.1,inf"] if quick else ["friction=" + ",".join(f"{m:g}" for m in FIG4_FRICTIONS)])
+    return [Sweep("table2", "balloon_between_plates", ["gas=isothermal,adiabatic"], sets),
+            Sweep("fig4", "balloon_between_plates", ["gas=isothermal"], fig4)]
 
 
 def fixed_volume_bound(p: dict) -> dict:
@@ -244,9 +410,33 @@ def claims(runs: dict[str, dict], out) -> list[Claim]:
             "differs" if max(fe) < theory else "reproduced",
             f"below the theory row by {100 * (1 - max(fe) / theory):.1f} %: even a fixed gas volume, the stiffest gas "
             f"a sealed balloon can hold, stays under it (docs/seed000.md)" if max(fe) < theory else ""))
-    found.append(Claim("Figs. 4-5", "meridian stretch at a 60° contact angle for several friction coefficients: the "
-                       "curves cross in a small interval; friction makes a dividing point at the contact edge",
-                       "α ≈ 1.05 rad", "not run", "not reproducible",
-                       "not yet: the finite-friction runs at a 60° contact angle and their load-step convergence "
-                       "are open work (the stick-slip reference exists: reference.StickSlipPlates)"))
-    return found
+    return found + fig4_claims(runs)
+
+
+def fig4_claims(runs: dict[str, dict]) -> list[Claim]:
+    """The two statements of seed 000 Figs. 4-5 from the ``fig4`` sweep's summary."""
+    where = "Figs. 4-5"
+    fig = next((s["contact_angle_profiles"] for name, s in runs.items()
+                if name.startswith("fig4/") and "contact_angle_profiles" in s), None)
+    if fig is None:
+        return [Claim(where, "the meridian stretch at a 60° contact angle", "crossings, dividing point α = 1.05",
+                      "no run finished", "not reproducible", "the runs failed")]
+    iv, div = fig["crossing_interval_rad"], fig["dividing_points_rad"]
+    edge = div["contact_angle_rad"][0]
+    ref_div, fe_div = div["reference_dividing_point_rad"], div["warpballoon_dividing_point_rad"]
+    inside = iv["reference"] is not None and iv["reference"][1] < edge
+    fmt = lambda v: f"{v[0]:.3f} … {v[1]:.3f} rad" if v else "none"
+    return [
+        Claim(where, "the λα curves of different friction coefficients cross in a small interval, inside the "
+              "contact zone", "a small interval (not given in numbers)",
+              f"reference {fmt(iv['reference'])}, FE {fmt(iv['warpballoon'])} ({fig['crossings']['reference']} / "
+              f"{fig['crossings']['warpballoon']} crossings); contact edge {edge:.3f} rad",
+              "reproduced" if inside else "differs",
+              "μ ≥ 0.3 coincide with no slip (the no-slip contact needs at most 0.267 p of shear), so their curves "
+              "do not cross; the rest cross inside the contact zone" if inside else "a crossing lies off the plate"),
+        Claim(where, "friction makes a dividing point at the contact edge: λα falls inside the contact zone and "
+              "rises outside", "α = 1.05 rad",
+              f"reference {min(ref_div):.3f} … {max(ref_div):.3f} rad, FE {min(v for v in fe_div if v):.3f} … "
+              f"{max(v for v in fe_div if v):.3f} rad (λα's minimum); contact edge {edge:.3f} rad",
+              "reproduced" if abs(min(ref_div) - edge) < 0.01 and abs(max(ref_div) - 1.05) < 0.01 else "differs",
+              "the FE's profile is binned, its minimum lies in the bin at the edge")]
