@@ -37,7 +37,7 @@ from scipy.sparse.linalg import spsolve
 
 from .closed_form import sphere_pressure
 from .ogden import MembraneEnergy
-from .plates import PlatesSolution
+from .plates import PlatesSolution, gas_exponent
 
 STICK, PARTIAL, SLIP = "stick", "partial", "slip"
 _GAUSS = np.array([0.5 - 0.5 / math.sqrt(3.0), 0.5 + 0.5 / math.sqrt(3.0)])
@@ -92,20 +92,13 @@ class MeridianPlates:
         mu = float(friction)
         if not (mu >= 0):
             raise ValueError(f"friction must be >= 0 (inf: no slip), got {friction}")
-        if gas not in ("isothermal", "adiabatic", "constant"):
-            raise ValueError(f"gas must be 'isothermal', 'adiabatic' or 'constant', got {gas!r}")
-        if not (math.isfinite(ambient) and ambient >= 0):
-            raise ValueError(f"ambient pressure must be finite and >= 0 Pa, got {ambient}")
         if int(n_elements) < 8:
             raise ValueError(f"n_elements must be >= 8, got {n_elements}")
         w = MembraneEnergy.of(material)
         self.mu0 = w.shear_modulus
         self.w = MembraneEnergy(w.mu / self.mu0, w.alpha)
         self.r, self.thickness, self.stretch, self.friction = float(radius), float(thickness), float(stretch), mu
-        self.gas = gas
-        self.gamma = 1.0 if gas == "isothermal" else float(gamma)
-        if not self.gamma >= 1.0:
-            raise ValueError(f"gamma must be >= 1 (inf: a fixed gas volume), got {gamma}")
+        self.gas, self.gamma = gas, gas_exponent(gas, gamma, ambient)
         self.p_scale = self.mu0 * self.thickness / self.r
         self.p_amb = float(ambient) / self.p_scale
         n = self.n = int(n_elements)

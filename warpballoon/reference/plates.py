@@ -71,6 +71,19 @@ def _nan_if_astray(size: int):
     return wrap
 
 
+def gas_exponent(gas: str, gamma: float, ambient: float) -> float:
+    """The exponent γ of the sealed gas's law (1 isothermal), the gas, γ and the ambient
+    pressure (Pa) checked; a reference's one reading of its gas arguments."""
+    if gas not in ("isothermal", "adiabatic", "constant"):
+        raise ValueError(f"gas must be 'isothermal', 'adiabatic' or 'constant', got {gas!r}")
+    if not (np.isfinite(ambient) and ambient >= 0):
+        raise ValueError(f"ambient pressure must be finite and >= 0 Pa, got {ambient}")
+    exponent = 1.0 if gas == "isothermal" else float(gamma)
+    if not exponent >= 1.0:
+        raise ValueError(f"gamma must be >= 1 (inf: a fixed gas volume), got {gamma}")
+    return exponent
+
+
 class PlatesProblem:
     """Reference solutions for ``gas`` in {"isothermal", "adiabatic", "constant"}.
 
@@ -87,19 +100,12 @@ class PlatesProblem:
 
     def __init__(self, material, radius: float, thickness: float, stretch: float, gas: str = "isothermal",
                  gamma: float = 1.4, rtol: float = 1e-10, ambient: float = 0.0):
-        if gas not in ("isothermal", "adiabatic", "constant"):
-            raise ValueError(f"gas must be 'isothermal', 'adiabatic' or 'constant', got {gas!r}")
-        if not (np.isfinite(ambient) and ambient >= 0):
-            raise ValueError(f"ambient pressure must be finite and >= 0 Pa, got {ambient}")
         self.w = MembraneEnergy.of(material)
         self.mu0 = self.w.shear_modulus
         self._mw = MembraneEnergy(self.w.mu / self.mu0, self.w.alpha)
         self._d = self._mw.scalar_derivatives()
         self.r, self.h, self.stretch, self.rtol = float(radius), float(thickness), float(stretch), rtol
-        self.gas = gas
-        self.gamma = 1.0 if gas == "isothermal" else float(gamma)
-        if not self.gamma >= 1.0:
-            raise ValueError(f"gamma must be >= 1 (inf: a fixed gas volume), got {gamma}")
+        self.gas, self.gamma = gas, gas_exponent(gas, gamma, ambient)
         self.p_scale = self.mu0 * self.h / self.r
         self.p_s = sphere_pressure(material, radius, thickness, stretch) / self.p_scale
         self.v_s = 4.0 / 3.0 * np.pi * self.stretch ** 3  # scaled by R³
