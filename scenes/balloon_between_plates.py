@@ -28,7 +28,7 @@ from tqdm import tqdm
 from warpballoon import observables as obs
 from warpballoon.bending import bending_forces_kernel
 from warpballoon.colliders import Plane, query_kernel
-from warpballoon.contact import SLIP, STICK, ContactTerm, contact_forces_kernel
+from warpballoon.contact import SLIP, STICK, TANGENTIAL_PENALTY, ContactTerm, contact_forces_kernel
 from warpballoon.io import Recorder
 from warpballoon.loads import AmbientGas
 from warpballoon.materials import make_material
@@ -66,6 +66,8 @@ PARAMETERS = [
           "(seed 000 Figs. 4, 5: 60), at each friction's own travel; 0 = none"),
     Param("plate_start_gap", 0.0, "m", "gap between the plate and the pole before the squeeze"),
     Param("penetration", 0.002, "-", "allowed penetration as a fraction of the element size"),
+    Param("tangential_penalty", TANGENTIAL_PENALTY, "-", "stick stiffness over the normal penalty stiffness at "
+          "0 < friction < inf: a sticking node drifts up to friction/this times its penetration"),
     Param("membrane_law", "tension_field", "-", "tension_field (wrinkling relaxation) or plain"),
     Param("bending", False, "-", "add the discrete-shell bending energy (plate stiffness of h)"),
     Param("preinflation_steps", 8, "-", "volume-control steps up to the stretch before contact"),
@@ -78,7 +80,7 @@ def check(p: dict) -> None:
     """Every parameter, before anything is written (:func:`warpballoon.scene.resolve` has
     checked types and finiteness): names the parameter, the value and what is allowed."""
     length(p, "radius", "thickness")
-    positive(p, "max_displacement", "c10")
+    positive(p, "max_displacement", "c10", "tangential_penalty")
     if p["thickness"] >= p["radius"]:
         raise ValueError(f"thickness {p['thickness']} m must be far below the radius {p['radius']} m (a membrane)")
     if p["material"] not in ("neo_hookean", "mooney_rivlin"):
@@ -165,7 +167,7 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
     mesh = free_model.mesh
     z_pole = float(st.x[:, 2].max())  # first touch
     plate = Plane((0.0, 0.0, z_pole + p["plate_start_gap"]), (0.0, 0.0, -1.0))
-    contact = ContactTerm(mesh, plate, friction=mu)
+    contact = ContactTerm(mesh, plate, friction=mu, tangential_penalty=p["tangential_penalty"])
     allowed = p["penetration"] * obs.mean_edge_length(mesh, st.x)
     contact.calibrate(st.x, st.pressure, allowed)
     model = balloon_model(p, mat, [contact])

@@ -6,7 +6,7 @@ import warp as wp
 
 from warpballoon.colliders import Plane, WrinkledLumen
 from warpballoon.contact import ContactTerm, initial_penetration
-from warpballoon.loads import GasLaw
+from warpballoon.loads import AmbientGas, GasLaw
 from warpballoon.materials import MooneyRivlin, NeoHookean, make_material
 from warpballoon.membrane import MembraneTerm
 from warpballoon.mesh import Mesh, cylinder, disk
@@ -72,10 +72,12 @@ def test_contact_forces_are_the_energy_gradient(rng, friction):
 
 
 def test_friction_sticks_then_slips():
-    """One node pressed on a plane and dragged sideways: force k·u until μ Fn, then μ Fn."""
+    """One node pressed on a plane and dragged sideways: force κ k·u until μ Fn, then μ Fn
+    (κ the tangential penalty)."""
     m = Mesh(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]), np.array([[0, 1, 2]]))
     plane = Plane((0, 0, 0.0), (0, 0, 1.0), motion=None)
-    term = Held(ContactTerm(m, plane, friction=0.5, stiffness=100.0, nodes=[0]))
+    term = Held(ContactTerm(m, plane, friction=0.5, stiffness=100.0, nodes=[0], tangential_penalty=0.2))
+    kt = 0.2 * 100.0
     x = m.vertices.copy()
     x[0, 2] = -0.01  # normal force 1 N
     term.commit(x)
@@ -83,15 +85,22 @@ def test_friction_sticks_then_slips():
     small = x.copy()
     small[0, 0] = 0.002
     ft = -_energy_forces(term, small)[1][0, 0]
-    assert ft == pytest.approx(100.0 * 0.002)
+    assert ft == pytest.approx(kt * 0.002)
     far = x.copy()
-    far[0, 0] = 0.05
+    far[0, 0] = 2.0 * 0.5 / kt  # twice the stick window μ Fn / (κ k)
     ft = -_energy_forces(term, far)[1][0, 0]
     assert ft == pytest.approx(0.5 * 1.0)
     term.commit(far)
     assert term.status[0] == 2
     anchor = term.history.anchor[0]
-    assert anchor[0] == pytest.approx(0.05 - 0.5 / 100.0)
+    assert anchor[0] == pytest.approx(far[0, 0] - 0.5 / kt)
+
+
+def test_tangential_penalty_is_checked():
+    m = Mesh(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]), np.array([[0, 1, 2]]))
+    for bad in (0.0, -1.0, np.nan, np.inf):
+        with pytest.raises(ValueError, match="tangential_penalty"):
+            ContactTerm(m, Plane((0, 0, 0.0), (0, 0, 1.0)), friction=0.3, tangential_penalty=bad)
 
 
 @pytest.mark.parametrize("friction", [0.0, 0.4, np.inf])
@@ -122,19 +131,20 @@ def test_contact_hessian_matches_finite_differences_of_the_forces(rng, friction)
 
 
 def test_hessian_takes_a_branch_on_the_stick_slip_kink():
-    """After a commit a slipping node sits exactly on the kink k·m = cap (its anchor is
-    moved there).  A central difference would average the two branches (k/2 along the
-    slip); the Hessian must take one (k or 0), or Newton converges only linearly."""
+    """After a commit a slipping node sits exactly on the kink κ k·m = cap (its anchor is
+    moved there).  A central difference would average the two branches (κ k/2 along the
+    slip); the Hessian must take one (κ k or 0), or Newton converges only linearly."""
     m = Mesh(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]) * 6e-3, np.array([[0, 1, 2]]))
     term = Held(ContactTerm(m, Plane((0, 0, 0.0), (0, 0, 1.0), motion=None), friction=0.1, stiffness=8e4, nodes=[0]))
+    kt = term.term.tangential_penalty * 8e4
     x = m.vertices.copy()
     x[0, 2] = -7e-6
     term.commit(x)
-    x[0, 0] = 2e-6
+    x[0, 0] = 2.0 * 0.1 * 8e4 * 7e-6 / kt  # twice the stick window
     term.commit(x)
     assert term.status[0] == 2
     k_tt = term.hessian_blocks(wp.array(x, dtype=wp.vec3d))[0][0][0, 0]
-    assert min(abs(k_tt - 8e4), abs(k_tt)) < 1e-6 * 8e4
+    assert min(abs(k_tt - kt), abs(k_tt)) < 1e-6 * kt
 
 
 @pytest.mark.parametrize("material", [NeoHookean(0.3e6), MooneyRivlin(0.9e6, 0.1e6),
@@ -171,6 +181,18 @@ def test_gas_law():
     assert gas.dvolume_dp(1e5) == pytest.approx(fd, rel=1e-8)
     with pytest.raises(ValueError, match="gamma"):
         GasLaw("adiabatic", 0.9)
+
+
+@pytest.mark.parametrize("gas", [GasLaw("isothermal"), GasLaw("adiabatic", 1.4),
+                                 AmbientGas("isothermal", ambient=101325.0), AmbientGas("adiabatic", 1.4, 101325.0)])
+def test_gas_potential_is_minus_the_work_of_the_pressure(gas):
+    """dΦ/dV = −p(V) (central differences): the Newton line search under gas control
+    descends E + Φ(V), so Φ must be the potential of exactly this law."""
+    gas.charge(2e4, 3e-3)
+    for v in (1e-3, 3e-3, 7e-3):
+        h = 1e-6 * v
+        fd = (gas.potential(v + h) - gas.potential(v - h)) / (2 * h)
+        assert fd == pytest.approx(-gas.pressure(v), rel=1e-7)
     with pytest.raises(ValueError, match="isothermal"):
         GasLaw("polytropic")
 

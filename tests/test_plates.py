@@ -5,6 +5,7 @@ import csv
 import numpy as np
 import pytest
 
+from warpballoon.contact import TANGENTIAL_PENALTY
 from warpballoon.scene import execute, resolve
 
 import warpballoon.scenes.balloon_between_plates as plates
@@ -188,6 +189,22 @@ def test_bending_barely_changes_the_thin_balloon(friction_sweep, tmp_path):
     for b, r in zip(bent[1:], plain[1:]):
         assert abs(b["plate_force_N"] / r["plate_force_N"] - 1) < 1e-4
         assert abs(b["contact_radius_m"] / r["contact_radius_m"] - 1) < 2e-3
+
+
+def test_the_stick_regularisation_is_converged(friction_sweep, tmp_path):
+    """The tangential penalty κ (stick stiffness over the normal penalty, finite μ only)
+    regularises stick.  κ = 1 gives the narrowest stick window and Newton's hardest problem;
+    the default must give the same squeeze to 5e-4 at μ = 0.5, which sticks everywhere
+    (measured: 1.6e-4; κ = 0.01 moves the plate force by 2e-3)."""
+    assert TANGENTIAL_PENALTY < 1.0
+    execute(plates, ["friction=0.5", "tangential_penalty=1", "steps=4", "vtu=false", "reference=false"], tmp_path,
+            progress=False)
+    stiff = _rows(tmp_path / "observables.csv")
+    default = _rows(friction_sweep / "mu_0.5" / "observables.csv")
+    assert len(stiff) == len(default)
+    for a, b in zip(stiff[1:], default[1:]):
+        for key in ("plate_force_N", "contact_radius_m", "equator_radius_m", "pressure_Pa"):
+            assert abs(b[key] / a[key] - 1) < 5e-4, (key, a["plate_displacement_m"], a[key], b[key])
 
 
 def _squeeze(tmp_path, n, name, *extra):

@@ -13,14 +13,21 @@ touches the collider gets an anchor — the point of the collider's surface wher
 body — and a tangential elastic–slip energy of its tangential offset
 u from the anchor (measured in the tangent plane at the anchor):
 
-    E_t = ½ kᵢ |u|²                       while kᵢ |u| ≤ μ Fₙ  (stick)
-    E_t = μ Fₙ (|u| − μ Fₙ / (2 kᵢ))       otherwise          (slip: force μ Fₙ)
+    E_t = ½ κ kᵢ |u|²                       while κ kᵢ |u| ≤ μ Fₙ  (stick)
+    E_t = μ Fₙ (|u| − μ Fₙ / (2 κ kᵢ))       otherwise            (slip: force μ Fₙ)
 
-with the normal force Fₙ lagged from the last converged state.  After each converged step
+with the normal force Fₙ lagged from the last converged state and κ the tangential penalty
+(the stick stiffness over the normal one, :data:`TANGENTIAL_PENALTY`).  κ regularises stick:
+a sticking node drifts from its anchor by at most μ Fₙ/(κ kᵢ), which is μ/κ times its
+penetration.  With κ = 1 that stick window is so narrow (μ times the penetration, a micrometre
+in the plates scene) that Newton, whose slip tangent has no stiffness along the slip, steps
+across it again and again (25–67 iterations a step in a deep squeeze); κ = 0.1 widens it
+tenfold and changes the plates' force, radii and pressure by at most 1.6e-4 (μ = 0.5, all
+stick; 2e-5 at μ = 0.1; κ = 0.01 moves them by 2e-3).  After each converged step
 :meth:`ContactTerm.commit` moves the anchors of slipping nodes to where the slip leaves them,
 anchors new contacts and releases nodes that lifted off; the load stepper re-solves until
 nothing changes (the lagged fixed point).  μ = 0 is frictionless (no anchors at all) and
-μ = inf is no-slip (the stick energy without a cap).  Units: m, N, J.
+μ = inf is no-slip (the stick energy without a cap, with κ = 1: there is no kink).  Units: m, N, J.
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 
 FREE, STICK, SLIP = 0, 1, 2
+TANGENTIAL_PENALTY = 0.1  # κ, the stick stiffness over the normal penalty stiffness (see above)
 
 
 @wp.func
@@ -64,12 +72,13 @@ def wall_stiffness(delta: wp.float64, q: wp.array(dtype=wp.float64), step: wp.fl
 @wp.func
 def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, no_slip: int,
                 anchored: int, anchor: wp.vec3d, anchor_n: wp.vec3d, law_q: wp.array(dtype=wp.float64),
-                law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64):
+                law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
+                tangential: wp.float64):
     """Contact energy of one node and its gradient ∂E/∂p.
 
     Rigid collider: penalty ½ s k d² with k the nodal stiffness and s the Control's
     ``penalty_scale``.  Compliant wall (a law table with more than one sample): k is the
-    node's area and the energy k Ψ(−d).
+    node's area and the energy k Ψ(−d).  Friction: stick stiffness ``tangential`` · k.
     """
     d, n = signed_distance(p, c)
     e = f64(0.0)
@@ -86,11 +95,12 @@ def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, 
         u = p - c.offset - anchor
         ut = u - anchor_n * wp.dot(u, anchor_n)
         m = wp.length(ut)
-        if no_slip == 1 or k * m <= cap:
-            e += f64(0.5) * k * m * m
-            g += k * ut
+        kt = tangential * k
+        if no_slip == 1 or kt * m <= cap:
+            e += f64(0.5) * kt * m * m
+            g += kt * ut
         else:
-            e += cap * (m - cap / (f64(2.0) * k))
+            e += cap * (m - cap / (f64(2.0) * kt))
             g += ut * (cap / m)
     return e, g
 
@@ -101,11 +111,11 @@ def contact_forces_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int
                           anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
                           anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
                           law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
-                          energy: wp.array(dtype=wp.float64), f: wp.array(dtype=wp.vec3d)):
+                          tangential: wp.float64, energy: wp.array(dtype=wp.float64), f: wp.array(dtype=wp.vec3d)):
     j = wp.tid()
     i = nodes[j]
     e, g = node_energy(x[i], c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j], law_q, law_psi,
-                       law_step, scale)
+                       law_step, scale, tangential)
     if e != f64(0.0):
         wp.atomic_add(energy, 0, e)
     f[i] = f[i] - g
@@ -117,14 +127,14 @@ def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=in
                            anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
                            anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
                            law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
-                           hess: wp.array3d(dtype=wp.float64)):
+                           tangential: wp.float64, hess: wp.array3d(dtype=wp.float64)):
     """3×3 nodal Hessian of :func:`node_energy`, in closed form.
 
     Normal part, with n = ∇d and ∇n = ∇²d from :func:`signed_distance_hessian`:
     penalty ½ s k d² → s k (n nᵀ + d ∇n); compliant wall k Ψ(−d) → k (q'(−d) n nᵀ − q(−d) ∇n),
-    q' the slope of the table segment in use.  Friction part: k P (stick) or
+    q' the slope of the table segment in use.  Friction part: κ k P (stick) or
     (μFₙ/|u|)(P − t tᵀ) (slip), P = I − nₐ nₐᵀ.  After each commit a slipping node sits
-    exactly on the stick–slip kink k·m = cap; the Hessian takes one branch there (a
+    exactly on the stick–slip kink κ k·m = cap; the Hessian takes one branch there (a
     difference across it would average the branches, and Newton would converge only
     linearly)."""
     j = wp.tid()
@@ -146,8 +156,9 @@ def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=in
         ut = u - na * wp.dot(u, na)
         m = wp.length(ut)
         proj = wp.identity(n=3, dtype=wp.float64) - wp.outer(na, na)
-        h = proj * k[j]
-        if no_slip == 0 and k[j] * m > cap[j]:
+        kt = tangential * k[j]
+        h = proj * kt
+        if no_slip == 0 and kt * m > cap[j]:
             t = ut / m
             h = (proj - wp.outer(t, t)) * (cap[j] / m)
         for r in range(3):
@@ -191,7 +202,8 @@ class ContactTerm(ContactTermBase):
 
     ``friction`` is the Coulomb coefficient μ ≥ 0 (``float('inf')`` for no-slip).
     ``stiffness`` is the nodal penalty stiffness, N/m (scalar or per node); usually set
-    by :meth:`calibrate` instead.  ``first_node`` is the global number of the mesh's node 0
+    by :meth:`calibrate` instead.  ``tangential_penalty`` is κ, the stick stiffness as a
+    fraction of it at finite μ (module docstring).  ``first_node`` is the global number of the mesh's node 0
     in a Model of several bodies: ``nodes`` are the mesh's own numbers, :attr:`nodes_np`
     (and everything the term reports) the Model's, ``nodes + first_node``; positions x are
     always the Model's.
@@ -201,10 +213,15 @@ class ContactTerm(ContactTermBase):
 
     def __init__(self, mesh: Mesh, collider: Collider, friction: float = 0.0, stiffness=1.0,
                  nodes=None, wall: "WallLaw | None" = None, device=None, name: str = "contact",
-                 first_node: int = 0):
+                 first_node: int = 0, tangential_penalty: float = TANGENTIAL_PENALTY):
         friction = float(friction)
         if not (friction >= 0.0):
             raise ValueError(f"friction coefficient must be >= 0 (inf for no-slip), got {friction}")
+        if not (np.isfinite(float(tangential_penalty)) and float(tangential_penalty) > 0.0):
+            raise ValueError(f"tangential_penalty (stick stiffness over the normal penalty) must be positive, "
+                             f"got {tangential_penalty}")
+        # no slip has no kink to regularise: it keeps the normal stiffness
+        self.tangential_penalty = 1.0 if np.isinf(friction) else float(tangential_penalty)
         if wall is not None and friction > 0:
             raise ValueError("a compliant wall is frictionless here: give friction = 0 with a wall law")
         self.name = name
@@ -280,30 +297,20 @@ class ContactTerm(ContactTermBase):
             new = touching & (h["anchored"] == 0)
             lifted = ~touching & (h["anchored"] == 1)
             changed += float(np.count_nonzero(new) + np.count_nonzero(lifted))
-            # anchor where the node crossed the surface since the last commit
-            prev = h["previous"]
-            touch = body.copy()
-            known = new & np.all(np.isfinite(prev), axis=1)
-            if known.any():
-                d_prev, _ = self.collider.query(prev[known] + offset, load)
-                t = np.clip(d_prev / np.maximum(d_prev - d[known], 1e-300), 0.0, 1.0)[:, None]
-                touch[known] = prev[known] + t * (body[known] - prev[known])
-            d_touch, n_touch = self.collider.query(touch[new] + offset, load)
-            h["anchor"][new] = touch[new] - d_touch[:, None] * n_touch
-            h["anchor_n"][new] = n_touch
-            h["anchored"][new] = 1
+            self._anchor(h, new, body, d, offset, load)
             h["anchored"][lifted] = 0
             u = body - h["anchor"]
             ut = u - h["anchor_n"] * np.sum(u * h["anchor_n"], 1, keepdims=True)
             m = np.linalg.norm(ut, axis=1)
+            kt = self.tangential_penalty * k
             cap_old = np.full_like(fn, np.inf) if self.no_slip else self.friction * h["normal_force"]
-            ft_old = np.minimum(k * m, cap_old)
+            ft_old = np.minimum(kt * m, cap_old)
             cap = np.full_like(fn, np.inf) if self.no_slip else self.friction * fn
-            slip = touching & ~new & (k * m > cap)
+            slip = touching & ~new & (kt * m > cap)
             if np.any(slip):
-                keep = (cap[slip] / (k[slip] * m[slip]))[:, None]
+                keep = (cap[slip] / (kt[slip] * m[slip]))[:, None]
                 h["anchor"][slip] += ut[slip] * (1.0 - keep)
-            ft_new = np.where(touching, np.minimum(k * m, cap), 0.0)
+            ft_new = np.where(touching, np.minimum(kt * m, cap), 0.0)
             scale = max(float(fn.max(initial=0.0)), 1e-300)
             changed += float(np.max(np.abs(ft_new - ft_old)[touching], initial=0.0) / scale)
             h["status"] = np.where(touching, np.where(slip, SLIP, STICK), FREE).astype(np.int32)
@@ -315,6 +322,21 @@ class ContactTerm(ContactTermBase):
                              max(float(fn.max(initial=0.0)), 1e-300))
         h["normal_force"] = fn
         return ContactHistory(**h), changed
+
+    def _anchor(self, h: dict, new: np.ndarray, body: np.ndarray, d: np.ndarray, offset, load: float) -> None:
+        """Anchor the nodes ``new`` (a mask) of the history arrays ``h`` where their path from
+        the last commit to the body-fixed positions ``body`` (gaps ``d``) crossed the surface."""
+        prev = h["previous"]
+        touch = body.copy()
+        known = new & np.all(np.isfinite(prev), axis=1)
+        if known.any():
+            d_prev, _ = self.collider.query(prev[known] + offset, load)
+            t = np.clip(d_prev / np.maximum(d_prev - d[known], 1e-300), 0.0, 1.0)[:, None]
+            touch[known] = prev[known] + t * (body[known] - prev[known])
+        d_touch, n_touch = self.collider.query(touch[new] + offset, load)
+        h["anchor"][new] = touch[new] - d_touch[:, None] * n_touch
+        h["anchor_n"][new] = n_touch
+        h["anchored"][new] = 1
 
     # ---- active set and predictor ---------------------------------------------------
     def penalty_contacts(self, x: np.ndarray, load: float) -> int:
@@ -356,7 +378,7 @@ class ContactTerm(ContactTermBase):
         dev = history.device_arrays(self)
         return [x, self.nodes, self.collider.params_at(control.load), dev["k"], dev["cap"], self.no_slip,
                 dev["anchored"], dev["anchor"], dev["anchor_n"], self.law_q, self.law_psi, f64(self.law_step),
-                f64(control.penalty_scale)]
+                f64(control.penalty_scale), f64(self.tangential_penalty)]
 
     def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control, history: ContactHistory) -> None:
         wp.launch(contact_forces_kernel, dim=len(self.nodes_np), inputs=self._inputs(x, control, history) + [energy, f],

@@ -225,6 +225,16 @@ class GasLaw:
         """p V^γ: constant along any run with this gas."""
         return float(pressure) * float(volume) ** self.gamma
 
+    def potential(self, volume: float) -> float:
+        """The gas's potential energy Φ(V) (J, up to a constant), dΦ/dV = −p(V): the work the
+        gas does as the membrane lets it expand.  E(x) + Φ(V(x)) is the total potential of
+        a sealed balloon, which the solvers' line search descends."""
+        self._check()
+        v = float(volume)
+        if self.gamma == 1.0:
+            return -self.constant * np.log(v)
+        return self.constant * v ** (1.0 - self.gamma) / (self.gamma - 1.0)
+
 
 class ControlVolumeGas:
     """Ideal gas with mass inflow: the uniform-pressure control-volume (airbag) model.
@@ -318,6 +328,10 @@ class AmbientGas(GasLaw):
 
     def invariant(self, pressure: float, volume: float) -> float:
         return super().invariant(pressure + self.ambient, volume)
+
+    def potential(self, volume: float) -> float:
+        """Φ(V) of the absolute-pressure law plus the ambient's work p_amb V (J)."""
+        return super().potential(volume) + self.ambient * float(volume)
 
 
 class GaugeGas:

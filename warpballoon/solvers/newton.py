@@ -14,11 +14,14 @@ with one factorization of Kₜ (:func:`warpballoon.linalg.solve_bordered`), and 
 factorization's symbolic analysis is reused while the sparsity pattern holds.
 
 Globalisation: under pressure control the total potential Π = E − pV exists, and a step
-is accepted by an Armijo test on Π; under volume or gas control (a saddle point) and
-wherever Π is flat to rounding, by an Armijo test on the squared scaled residual (force
-scale fixed for the solve).  A step that lowers the largest nodal residual — the
-convergence measure — is accepted too (a filter of the two).  A step that no
-backtracking makes acceptable raises a Levenberg–Marquardt shift of the tangent.
+is accepted by an Armijo test on Π; so it is under gas control, where Π = E + Φ(V) with Φ
+the gas's potential (dΦ/dV = −p(V), :meth:`~warpballoon.loads.GasLaw.potential`: the
+pressure eliminated, the bordered step is Newton's step on Π).  Under volume control (a
+saddle point) and wherever Π is flat to rounding or the step does not descend it, by an
+Armijo test on the squared scaled residual (force scale fixed for the solve).  A step that
+lowers the largest nodal residual — the convergence measure — is accepted too (a filter of
+the two), except against a gas potential that rises.  A step that no backtracking makes
+acceptable raises a Levenberg–Marquardt shift of the tangent.
 
 Chord steps: once a full step has cut the error a hundredfold (the quadratic basin), the
 next step first reuses the tangent already factorized; with e the error, it contracts by
@@ -119,9 +122,12 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
             if p <= 0 and mode == "gas":
                 return f, np.inf, np.inf, np.inf, np.inf
             v_target = target(p)
-            c = model.volume(x) - v_target
+            volume = model.volume(x)
+            c = volume - v_target
             err = max(err, abs(c) / abs(v_target))
             merit += (c / v_target) ** 2
+            if mode == "gas":  # the sealed balloon's potential E(x) + Φ(V(x)): energy holds E − pV
+                energy += p * volume + gas.potential(volume)
         return f, c, err, merit, energy
 
     def bordered_step(fr, c, b):
@@ -185,8 +191,12 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
                 if merit_scale[0] is None and p + dp != 0.0:
                     merit_scale[0] = force_scale(model, x, p + dp)
                     merit = measure(x, p)[3]
-                slope_pi = -float(fr @ dq)  # dΠ/ds along the step (pressure control)
-                use_potential = mode == "pressure" and slope_pi < 0.0
+                # dΠ/ds along the step; under gas control Π = E + Φ(V) has the gradient
+                # −f + (p − p_gas(V)) ∂V/∂x at an iterate whose p is not yet the gas's
+                slope_pi = -float(fr @ dq)
+                if mode == "gas":
+                    slope_pi += (p - gas.pressure(model.volume(x))) * float(b @ dq)
+                use_potential = mode in ("pressure", "gas") and slope_pi < 0.0
                 step = 1.0
                 for _ls in range(10):
                     x_try = x + step * dx
@@ -198,8 +208,11 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
                     else:
                         ok = merit_try <= (1.0 - 2.0 * ARMIJO * step) * merit
                     # a filter of two measures: the smooth merit above, or the largest
-                    # nodal residual (the convergence measure) going down
-                    ok = ok or err_try < err
+                    # nodal residual (the convergence measure) going down; a gas potential
+                    # is not overruled: with stick–slip friction, a node whose slip tangent
+                    # has no stiffness along the slip was carried back and forth across its
+                    # anchor by steps that each lowered the largest residual a little
+                    ok = ok or (err_try < err and not (mode == "gas" and use_potential and not flat))
                     if ok and np.isfinite(err_try):
                         accepted = True
                         break
