@@ -177,7 +177,7 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
         st.pressure, st.volume)
     invariant = (lambda s: gas.invariant(s.pressure, s.volume)) if gas else (lambda s: s.pressure)
     invariant0 = invariant(st)
-    profiles, before, r0 = {}, [None], p["radius"]  # before: the previous step's contact history
+    profiles, before, r0 = {}, [None, 0.0], p["radius"]  # the previous step's contact history, displacement
 
     def measure(k, s):
         d = float(s.load)
@@ -196,8 +196,8 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
                "wrinkled_fraction": obs.wrinkled_fraction(model, s), "iterations": s.iterations}
         if mu > 0 and not np.isinf(mu):
             row["slip_front_radius_m"] = obs.slip_front(s.x, contact.nodes_np, hist, before[0], c["radius"], r0)
-            before[0] = hist
-        row.update(seed000.reference_columns(refs, mu, d))
+        row.update(seed000.reference_columns(refs, mu, d, before[1]))
+        before[:] = [hist, d]
         for dp in profile_displacements(p):
             if abs(d - dp) < 1e-9:
                 profiles[dp] = seed000.write_profile(out, obs.meridian_profile(model, s, r0), refs, mu, dp)

@@ -37,12 +37,32 @@ def test_references_count_from_first_touch():
     assert a == pytest.approx(b, rel=1e-12)
     assert all(np.isnan(v) for v in gapped.at("frictionless", 0.005).values())
     assert on_pole.for_run(0.0) == {"frictionless": "frictionless"} and not on_pole.failed
-    cols = seed000.reference_columns(on_pole, 0.0, 0.02)
+    cols = seed000.reference_columns(on_pole, 0.0, 0.02, 0.01)
     assert list(cols) == ["frictionless_plate_force_N", "frictionless_contact_radius_m",
                           "frictionless_equator_radius_m", "frictionless_pressure_Pa"]
     assert cols["frictionless_plate_force_N"] == a["plate_force"]
-    assert set(seed000.reference_columns(on_pole, 0.0, 0.0).values()) == {None}
-    assert seed000.reference_columns(None, 0.0, 0.02) == {}
+    assert set(seed000.reference_columns(on_pole, 0.0, 0.0, 0.0).values()) == {None}
+    assert seed000.reference_columns(None, 0.0, 0.02, 0.01) == {}
+
+
+def test_the_swept_slip_front_is_the_innermost_over_the_step():
+    """A step's innermost sliding node slid at some time in it: the reference's front is
+    the smallest over the step, whether it moves inwards (the slip spreading to the pole)
+    or outwards (the stick zone regrowing from it, seed 000's deep squeeze at μ = 0.1)."""
+    refs = PlatesReferences(MAT, R, H, STRETCH, (0.0,), 0.01)
+    d = np.linspace(0.0, 0.1, 11)
+    front = np.array([0.05, 0.03, 0.01, 0.0, 0.0, 0.0, 0.02, 0.04, 0.06, 0.08, 0.10])
+    refs.curves[("stick_slip", 0.1)] = [SimpleNamespace(plate_displacement=a, front_radius=f, plate_force=1.0,
+                                                        contact_radius=1.0, equator_radius=1.0, pressure=1.0,
+                                                        volume=1.0) for a, f in zip(d, front)]
+    key = ("stick_slip", 0.1)
+    assert refs.swept_front(key, 0.0, 0.015) == pytest.approx(0.02)     # inwards: the step's end
+    assert refs.swept_front(key, 0.015, 0.045) == pytest.approx(0.0)    # reaches the pole inside
+    assert refs.swept_front(key, 0.065, 0.095) == pytest.approx(0.03)   # outwards: the step's start
+    assert refs.swept_front(key, 0.07, 0.07) == pytest.approx(0.04)
+    assert np.isnan(refs.swept_front(key, 0.09, 0.2))                    # past the traced range
+    row = seed000.reference_columns(refs, 0.1, 0.095, 0.065)
+    assert row["stick_slip_front_radius_m"] == pytest.approx(0.03)
 
 
 def test_constant_pressure_reach_and_its_reason():

@@ -644,6 +644,19 @@ class PlatesReferences:
         inside = d[0] <= displacement <= d[-1]
         return {name: float(fit(displacement)) if inside else np.nan for name, fit in fits.items()}
 
+    def swept_front(self, key, start: float, end: float) -> float:
+        """The innermost slip front (m) of stick–slip ``key`` over the plate displacements
+        from ``start`` to ``end`` (m): a point at that radius slid at some time between, so
+        it is what an incremental step from start to end reports as its innermost sliding
+        node (a front that moves outwards, as the stick zone regrows from the pole, is
+        swept from where it was at the step's start).  nan outside the traced range."""
+        ends = [self.at(key, start)["front_radius"] if start > 0 else np.nan, self.at(key, end)["front_radius"]]
+        if not np.isfinite(ends[1]):
+            return np.nan
+        d = self.displacements(key)
+        inner = [s.front_radius for s, di in zip(self.curves[key], d) if start < di < end]
+        return float(np.nanmin(ends + inner))
+
     def profile(self, key, displacement: float) -> dict:
         """The meridian profile (:attr:`PlatesSolution.profile`) at the plate ``displacement``
         (m): the exact state where one was solved there, else the nearest traced one."""

@@ -59,14 +59,18 @@ def references(material, p: dict, frictions, progress: bool = False, desc: str =
     return refs
 
 
-def reference_columns(refs: PlatesReferences | None, mu: float, displacement: float) -> dict:
+def reference_columns(refs: PlatesReferences | None, mu: float, displacement: float, previous: float) -> dict:
     """The references' plate force (N), contact and equator radii (m), pressure (Pa) and, for
-    the stick–slip one, slip front radius (m) at a step of the run at friction ``mu``, as
-    ``<reference>_<quantity>_<unit>`` columns; None before the plate moves, none without
-    references."""
+    the stick–slip one, slip front radius (m) at a step of the run at friction ``mu`` from
+    plate displacement ``previous`` to ``displacement``, as ``<reference>_<quantity>_<unit>``
+    columns; None before the plate moves, none without references.  The front is the one
+    swept during the step (:meth:`PlatesReferences.swept_front`), as the run's own
+    ``slip_front_radius_m`` is the innermost node that slid in the step."""
     row = {}
     for label, kind in (refs.for_run(mu).items() if refs is not None else ()):
         ref = refs.at(kind, displacement) if displacement > 0 else None
+        if ref and label == "stick_slip":
+            ref["front_radius"] = refs.swept_front(kind, previous, displacement)
         for key, unit in QUANTITIES + ((("front_radius", "m"),) if label == "stick_slip" else ()):
             row[f"{label}_{key}_{unit}"] = ref[key] if ref else None
     return row
@@ -96,6 +100,18 @@ def reference_errors(rows: list[dict], kind: str) -> dict:
     return errs
 
 
+def profile_errors(profiles: dict, kind: str) -> dict:
+    """The largest relative deviation of each profile's meridional stretch λα and radius ρ
+    from reference ``kind`` over the profile's polar angles, {"<d>cm": {...}} (profiles:
+    {plate displacement (m): profile with the reference columns of :func:`write_profile`})."""
+    out = {}
+    for d, prof in sorted(profiles.items()):
+        if f"{kind}_stretch_meridional" in prof:
+            out[f"{100 * d:.2f}cm"] = {key: float(np.nanmax(np.abs(np.asarray(prof[col]) / np.asarray(prof[f"{kind}_{col}"]) - 1)))
+                                       for key, col in (("stretch_meridional", "stretch_meridional"), ("rho", "rho_m"))}
+    return out
+
+
 def plot_run(out: Path, p: dict, mu: float, rows: list[dict], refs) -> None:
     """``<quantity>.png`` of each of :data:`QUANTITIES` against the plate displacement: the
     run at friction ``mu`` and its references."""
@@ -114,7 +130,8 @@ def plot_run(out: Path, p: dict, mu: float, rows: list[dict], refs) -> None:
 def summary(p: dict, results: list[dict], refs) -> dict:
     """The summary of runs at several frictions (``results``: each run's friction, rows and
     numbers): per run its solver numbers, its largest errors against its reference
-    (``max_error_vs_<kind>``; a run warning past :data:`ACCURACY`), force balance and gas-law
+    (``max_error_vs_<kind>``; a run warning past :data:`ACCURACY`) and those of its profiles
+    (``max_profile_error_vs_<kind>``, :func:`profile_errors`), force balance and gas-law
     drift, and report lines."""
     report, runs = [], []
     for res in results:
@@ -124,6 +141,7 @@ def summary(p: dict, results: list[dict], refs) -> dict:
         kind = reference_kind(res["friction"])
         if refs is not None and kind in refs.for_run(res["friction"]):
             errs = entry[f"max_error_vs_{kind}"] = reference_errors(rows, kind)
+            entry[f"max_profile_error_vs_{kind}"] = profile_errors(res["profiles"], kind)
             for key, limit in ACCURACY:
                 if errs[key] is not None:
                     check_accuracy(errs[key], f"mu = {res['friction']:g}: the {key.replace('_', ' ')}", limit,
