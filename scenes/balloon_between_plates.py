@@ -137,7 +137,7 @@ def size_estimate(p: dict) -> dict:
     """One octant of the sphere, n divisions of an edge (:func:`warpballoon.mesh.sphere`),
     pre-inflated, then squeezed once per friction value."""
     nodes = (p["n"] + 1) * (p["n"] + 2) // 2
-    steps = p["preinflation_steps"] + len(p["friction"]) * (p["steps"] + 4)
+    steps = p["preinflation_steps"] + len(p["friction"]) * len(schedule(p))
     return {"nodes": nodes, "triangles": p["n"] ** 2, "node_steps": nodes * steps}
 
 

@@ -11,6 +11,11 @@ from warpballoon.scene import execute, resolve
 import warpballoon.scenes.balloon_between_plates as plates
 
 FRICTIONS = (0.0, 0.1, 0.5, float("inf"))
+# The sweep's load steps: 7 mm.  A node that has just arrived must be carried
+# (μ/κ)·penetration along before it slides (κ the tangential penalty), so the FE's slip
+# reaches the pole one step after the reference's; with 1 cm steps (steps=4) that step is
+# the second, 1.06 cm, and the FE's front is 11 mm out there (test_finite_friction_...).
+STEPS = "steps=6"
 
 
 def _rows(path):
@@ -21,7 +26,7 @@ def _rows(path):
 @pytest.fixture(scope="module")
 def friction_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("plates")
-    execute(plates, ["friction=" + ",".join(map(str, FRICTIONS)), "steps=4", "vtu=false"], out, progress=False)
+    execute(plates, ["friction=" + ",".join(map(str, FRICTIONS)), STEPS, "vtu=false"], out, progress=False)
     return out
 
 
@@ -182,7 +187,7 @@ def test_bad_input_and_failed_step(tmp_path, monkeypatch):
 def test_bending_barely_changes_the_thin_balloon(friction_sweep, tmp_path):
     """With h = 0.3 mm the bending length √(D/T) ≈ 0.1 mm is far below the element size:
     the hinge energy must change the frictionless squeeze by far less than the mesh error."""
-    execute(plates, ["bending=true", "steps=4", "vtu=false", "reference=false"], tmp_path, progress=False)
+    execute(plates, ["bending=true", STEPS, "vtu=false", "reference=false"], tmp_path, progress=False)
     bent = _rows(tmp_path / "observables.csv")
     plain = _rows(friction_sweep / "mu_0" / "observables.csv")
     assert len(bent) == len(plain)
@@ -197,7 +202,7 @@ def test_the_stick_regularisation_is_converged(friction_sweep, tmp_path):
     the default must give the same squeeze to 5e-4 at μ = 0.5, which sticks everywhere
     (measured: 1.6e-4; κ = 0.01 moves the plate force by 2e-3)."""
     assert TANGENTIAL_PENALTY < 1.0
-    execute(plates, ["friction=0.5", "tangential_penalty=1", "steps=4", "vtu=false", "reference=false"], tmp_path,
+    execute(plates, ["friction=0.5", "tangential_penalty=1", STEPS, "vtu=false", "reference=false"], tmp_path,
             progress=False)
     stiff = _rows(tmp_path / "observables.csv")
     default = _rows(friction_sweep / "mu_0.5" / "observables.csv")

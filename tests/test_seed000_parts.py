@@ -52,9 +52,14 @@ def test_the_swept_slip_front_is_the_innermost_over_the_step():
     refs = PlatesReferences(MAT, R, H, STRETCH, (0.0,), 0.01)
     d = np.linspace(0.0, 0.1, 11)
     front = np.array([0.05, 0.03, 0.01, 0.0, 0.0, 0.0, 0.02, 0.04, 0.06, 0.08, 0.10])
-    refs.curves[("stick_slip", 0.1)] = [SimpleNamespace(plate_displacement=a, front_radius=f, plate_force=1.0,
-                                                        contact_radius=1.0, equator_radius=1.0, pressure=1.0,
-                                                        volume=1.0) for a, f in zip(d, front)]
+    def state(a, f, radius, regime):
+        return SimpleNamespace(plate_displacement=a, front_radius=f, plate_force=1.0, contact_radius=radius,
+                               equator_radius=1.0, pressure=1.0, volume=1.0, regime=regime)
+
+    refs.curves[("stick_slip", 0.1)] = [state(a, f, 0.2, "partial" if f > 0 else "slip") for a, f in zip(d, front)]
+    # everything sticking: the front is the contact radius by convention, nothing was swept
+    refs.curves[("stick_slip", 0.5)] = [state(a, 0.5 * a, 0.5 * a, "stick") for a in d]
+    assert refs.swept_front(("stick_slip", 0.5), 0.02, 0.05) == pytest.approx(0.025)
     key = ("stick_slip", 0.1)
     assert refs.swept_front(key, 0.0, 0.015) == pytest.approx(0.02)     # inwards: the step's end
     assert refs.swept_front(key, 0.015, 0.045) == pytest.approx(0.0)    # reaches the pole inside

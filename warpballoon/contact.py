@@ -32,6 +32,7 @@ nothing changes (the lagged fixed point).  μ = 0 is frictionless (no anchors at
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -171,8 +172,11 @@ class ContactHistory:
     """What a contact term carries from one converged step to the next, per contact node:
     ``k`` the stiffness (N/m; for a compliant wall the lagged nodal area, m²),
     ``anchored``/``anchor``/``anchor_n`` the friction anchors (body-fixed points, m, and
-    their normals), ``normal_force`` (N, lagged), ``status`` (FREE/STICK/SLIP) and
-    ``previous`` (body-fixed positions at the last commit, m).  Never changed in place."""
+    their normals), ``normal_force`` (N, lagged), ``status`` (FREE/STICK/SLIP),
+    ``previous`` (body-fixed positions at the last commit, m) and ``load`` (its load
+    parameter); ``origin`` the body-fixed positions where the step being solved started (the
+    last commit at an earlier load), ``gaps`` the gaps (m) at the starts of this step and the
+    one before, ``gap_loads`` their loads (nan where unknown).  Never changed in place."""
 
     k: np.ndarray
     anchored: np.ndarray
@@ -181,6 +185,10 @@ class ContactHistory:
     normal_force: np.ndarray
     status: np.ndarray
     previous: np.ndarray
+    load: float
+    origin: np.ndarray
+    gaps: np.ndarray
+    gap_loads: np.ndarray
     _device: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # Warp copies, made lazily
 
     def device_arrays(self, term: "ContactTerm") -> dict:
@@ -267,7 +275,8 @@ class ContactTerm(ContactTermBase):
         m = len(self.nodes_np)
         return ContactHistory(k=self.k_np.copy(), anchored=np.zeros(m, np.int32), anchor=np.zeros((m, 3)),
                               anchor_n=np.zeros((m, 3)), normal_force=np.zeros(m), status=np.zeros(m, np.int32),
-                              previous=np.full((m, 3), np.nan))
+                              previous=np.full((m, 3), np.nan), load=np.nan, origin=np.full((m, 3), np.nan),
+                              gaps=np.full((2, m), np.nan), gap_loads=np.full(2, np.nan))
 
     def commit(self, x: np.ndarray, control, history: ContactHistory) -> tuple[ContactHistory, float]:
         """The history after converged positions x: anchors, lagged normal forces and
@@ -275,11 +284,20 @@ class ContactTerm(ContactTermBase):
         off plus the largest change of a nodal tangential force relative to the largest
         normal force (0 when nothing changed)."""
         h = {name: np.array(getattr(history, name)) for name in
-             ("k", "anchored", "anchor", "anchor_n", "normal_force", "status", "previous")}
+             ("k", "anchored", "anchor", "anchor_n", "normal_force", "status", "previous", "origin", "gaps",
+              "gap_loads")}
         load = control.load
         offset = self.collider.offset_at(load)
         p = x[self.nodes_np]
         d, n = self.collider.query(p, load)
+        if load != history.load:  # the first commit of a step: it started where the last one ended
+            h["origin"] = h["previous"]
+            known = np.all(np.isfinite(h["origin"]), axis=1)
+            start = np.full(len(d), np.nan)
+            if known.any():
+                start[known] = self.collider.query(h["origin"][known] + offset, load)[0]
+            h["gaps"] = np.stack([h["gaps"][1], start])
+            h["gap_loads"] = np.array([h["gap_loads"][1], history.load])
         k = h["k"]
         touching = d < 0.0
         changed = 0.0
@@ -316,7 +334,7 @@ class ContactTerm(ContactTermBase):
             h["status"] = np.where(touching, np.where(slip, SLIP, STICK), FREE).astype(np.int32)
         else:
             h["status"] = np.where(touching, SLIP, FREE).astype(np.int32)
-        h["previous"] = p - offset
+        h["previous"], h["load"] = p - offset, float(load)
         if self.friction > 0 and not self.no_slip:
             changed += float(np.max(np.abs(fn - h["normal_force"]), initial=0.0) /
                              max(float(fn.max(initial=0.0)), 1e-300))
@@ -325,18 +343,49 @@ class ContactTerm(ContactTermBase):
 
     def _anchor(self, h: dict, new: np.ndarray, body: np.ndarray, d: np.ndarray, offset, load: float) -> None:
         """Anchor the nodes ``new`` (a mask) of the history arrays ``h`` where their path from
-        the last commit to the body-fixed positions ``body`` (gaps ``d``) crossed the surface."""
-        prev = h["previous"]
+        the step's start to the body-fixed positions ``body`` (gaps ``d``) met the surface.
+
+        A node arriving at a smooth surface meets it tangentially: near the contact edge its
+        gap falls as the square of the distance, so √g falls linearly in the load.  The
+        secant of √g through the starts of this step and the last one puts the arrival at a
+        fraction t of the step, and the anchor at that fraction of the path (the solve let
+        the node slide frictionless for the rest of the step).  A straight line between the
+        step's ends would put every arrival at the step's end, where the gap is only the
+        small penetration: the material would slide frictionless through its whole arrival
+        step (a first-order error in the step, 1.6 % of λα near the pole of a neo-Hookean
+        balloon at stretch 2 with 2.5 mm steps).  Without two earlier gaps, or where they do
+        not close, the straight line."""
+        start = h["origin"]
         touch = body.copy()
-        known = new & np.all(np.isfinite(prev), axis=1)
+        known = new & np.all(np.isfinite(start), axis=1)
         if known.any():
-            d_prev, _ = self.collider.query(prev[known] + offset, load)
-            t = np.clip(d_prev / np.maximum(d_prev - d[known], 1e-300), 0.0, 1.0)[:, None]
-            touch[known] = prev[known] + t * (body[known] - prev[known])
+            g0 = h["gaps"][1][known]
+            t = np.clip(g0 / np.maximum(g0 - d[known], 1e-300), 0.0, 1.0)
+            ga, (la, lb) = h["gaps"][0][known], h["gap_loads"]
+            closing = np.isfinite(ga) & (ga > g0) & (g0 > 0.0) & (lb > la) & (load > lb)
+            if closing.any():
+                ra, rb = np.sqrt(ga[closing]), np.sqrt(g0[closing])
+                arrival = lb + (lb - la) * rb / (ra - rb)
+                t[closing] = np.clip((arrival - lb) / (load - lb), 0.0, 1.0)
+            touch[known] = start[known] + t[:, None] * (body[known] - start[known])
         d_touch, n_touch = self.collider.query(touch[new] + offset, load)
         h["anchor"][new] = touch[new] - d_touch[:, None] * n_touch
         h["anchor_n"][new] = n_touch
         h["anchored"][new] = 1
+
+    def repass(self, committed: ContactHistory, used: ContactHistory) -> ContactHistory:
+        """The history to solve a step again from: ``committed``'s normal forces and new
+        anchors, but every node anchored in ``used`` keeps its anchor from ``used``.  The
+        commit moves a sliding node's anchor to trail it by the cap; solved again from
+        there, friction would oppose the node's motion since the last pass, not since the
+        step's start, and a node that the next pass carries back a little would slide out
+        and back (backward Euler is over the step: the slip is the step's)."""
+        if used is None or self.friction == 0:
+            return committed
+        keep = (used.anchored == 1) & (committed.anchored == 1)
+        anchor, anchor_n = committed.anchor.copy(), committed.anchor_n.copy()
+        anchor[keep], anchor_n[keep] = used.anchor[keep], used.anchor_n[keep]
+        return dataclasses.replace(committed, anchor=anchor, anchor_n=anchor_n)
 
     # ---- active set and predictor ---------------------------------------------------
     def penalty_contacts(self, x: np.ndarray, load: float) -> int:

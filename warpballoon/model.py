@@ -112,7 +112,8 @@ class Term(abc.ABC):
 
     * :meth:`initial_history` ``(x, control)``: the history a run starts from.
     * :meth:`commit` ``(x, control, history) -> (history, change)``: the history after
-      the converged positions x (numpy) and how much it changed (0: a fixed point).
+      the converged positions x (numpy) and how much it changed (0: a fixed point);
+      :meth:`repass` the history to solve the same step again from.
     * :meth:`penalty_contacts`, :meth:`correct_prediction`: what the load stepper asks of
       contact (0 and None otherwise).
     * :meth:`close`: release what the term holds (threads); :meth:`Model.close` calls it.
@@ -140,6 +141,12 @@ class Term(abc.ABC):
 
     def commit(self, x: np.ndarray, control: Control, history) -> tuple[Any, float]:
         return history, 0.0
+
+    def repass(self, committed, used):
+        """The history to solve a step again from when its commit changed too much:
+        ``committed`` (what :meth:`commit` returned) or a blend of it with ``used`` (the
+        history the step was solved with).  Default: ``committed``."""
+        return committed
 
     def penalty_contacts(self, x: np.ndarray, load: float) -> int:
         """How many nodes this term holds at positions x, colliders posed at ``load``, with
@@ -489,6 +496,10 @@ class Model:
     def has_history(self) -> bool:
         """Whether any term keeps a history between steps (contact, friction)."""
         return any(type(t).commit is not Term.commit for t in self.terms)
+
+    def repass(self, committed: dict, used: dict) -> dict:
+        """Every term's :meth:`Term.repass`."""
+        return {t.name: t.repass(committed[t.name], used.get(t.name)) for t in self.terms}
 
     def commit(self, x: np.ndarray, control: Control, history: dict) -> tuple[dict, float]:
         """Every term's history after converged positions x, and the largest change."""

@@ -649,13 +649,17 @@ class PlatesReferences:
         from ``start`` to ``end`` (m): a point at that radius slid at some time between, so
         it is what an incremental step from start to end reports as its innermost sliding
         node (a front that moves outwards, as the stick zone regrows from the pole, is
-        swept from where it was at the step's start).  nan outside the traced range."""
-        ends = [self.at(key, start)["front_radius"] if start > 0 else np.nan, self.at(key, end)["front_radius"]]
-        if not np.isfinite(ends[1]):
+        swept from where it was at the step's start).  The contact radius at ``end`` where
+        nothing slides in the step (the convention of :attr:`MeridianSolution.front_radius`);
+        nan outside the traced range."""
+        last = self.at(key, end)
+        if not np.isfinite(last["front_radius"]):
             return np.nan
+        sliding = lambda r: r["front_radius"] < r["contact_radius"] * (1.0 - 1e-6)
+        fronts = [r["front_radius"] for r in ([self.at(key, start)] if start > 0 else []) + [last] if sliding(r)]
         d = self.displacements(key)
-        inner = [s.front_radius for s, di in zip(self.curves[key], d) if start < di < end]
-        return float(np.nanmin(ends + inner))
+        fronts += [s.front_radius for s, di in zip(self.curves[key], d) if start < di < end and s.regime != STICK]
+        return float(min(fronts)) if fronts else last["front_radius"]
 
     def profile(self, key, displacement: float) -> dict:
         """The meridian profile (:attr:`PlatesSolution.profile`) at the plate ``displacement``

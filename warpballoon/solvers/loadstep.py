@@ -159,9 +159,11 @@ class Stepper:
                 return new, False
             if not self.model.has_history():
                 return new, True
-            new.history, change = self.model.commit(new.x, control.at(pressure=new.pressure), new.history)
+            used = new.history
+            new.history, change = self.model.commit(new.x, control.at(pressure=new.pressure), used)
             if change <= self.lag_tol:
                 return new, True
+            new.history = self.model.repass(new.history, used)
         new.residual = np.inf
         return new, False
 
