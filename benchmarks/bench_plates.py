@@ -1,9 +1,11 @@
 """Plates benchmark: the default balloon_between_plates run (frictionless and μ = 0.3, the two
-side by side on 2 cores, one process each) and the contact kernel's cost per node against a
-vectorised numpy baseline of the same plane-penalty force, measured in the same run.
-Prints JSON; ``--out FILE`` also writes it.
+side by side on 2 cores, one process each), the cost of finite friction (the squeeze at
+μ = 0.1, 0.3 and 1 over the no-slip squeeze, one after another in this process, at the
+default travel and, with ``--deep``, to seed 000's 60° contact angle) and the contact
+kernel's cost per node against a vectorised numpy baseline of the same plane-penalty force,
+all measured in the same run.  Prints JSON; ``--out FILE`` also writes it.
 
-    python benchmarks/bench_plates.py [--quick] [--out bench_plates.json]
+    python benchmarks/bench_plates.py [--quick] [--deep] [--out bench_plates.json]
 """
 
 from __future__ import annotations
@@ -87,9 +89,23 @@ def _scene_run(args):
             "newton_iterations": run["newton_iterations"]}
 
 
+def friction_cost(sets: list[str]) -> dict:
+    """Squeeze time and Newton iterations at μ = 0.1, 0.3 and 1 against the no-slip run with
+    the same ``sets`` (the baseline, run first and last: its mean)."""
+    _scene_run((0.0, ["n=8", "steps=2", "preinflation_steps=2"]))  # compile outside the clock
+    runs = [_scene_run((mu, sets)) for mu in (float("inf"), 0.1, 0.3, 1.0, float("inf"))]
+    base = 0.5 * (runs[0]["squeeze_time_s"] + runs[-1]["squeeze_time_s"])
+    its = runs[0]["newton_iterations"]
+    return {"sets": sets, "no_slip_squeeze_s": [runs[0]["squeeze_time_s"], runs[-1]["squeeze_time_s"]],
+            **{f"mu{r['friction']:g}": {"squeeze_s": r["squeeze_time_s"], "vs_no_slip": r["squeeze_time_s"] / base,
+                                        "newton_iterations": r["newton_iterations"],
+                                        "iterations_vs_no_slip": r["newton_iterations"] / its} for r in runs[1:-1]}}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes (a smoke test)")
+    ap.add_argument("--deep", action="store_true", help="also the squeeze to a 60° contact angle (0.11 m, 40 steps)")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     sets = ["n=16", "steps=4"] if a.quick else []
@@ -99,6 +115,8 @@ def main(argv=None):
     with ProcessPoolExecutor(2) as pool:
         result["scene_runs"] = list(pool.map(_scene_run, [(0.0, sets), (0.3, sets)]))
     result["both_runs_wall_time_s_2_cores"] = time.perf_counter() - t
+    result["friction_cost"] = [friction_cost(sets)] + ([friction_cost(["max_displacement=0.11", "steps=40"])]
+                                                       if a.deep else [])
     text = json.dumps(result, indent=2)
     print(text)
     if a.out:
