@@ -138,3 +138,21 @@ def test_the_scene_refuses_a_bad_contact_angle_before_writing(tmp_path, bad, mat
     with pytest.raises(ValueError, match=match):
         execute(plates, [bad], tmp_path / "bad", progress=False)
     assert not (tmp_path / "bad").exists()
+
+
+def test_the_scene_draws_a_contact_angle_profile_without_a_frictionless_run(tmp_path):
+    """Without μ = 0 there is no Δρ to draw: the figure has λα and ρ only, and matplotlib
+    must not warn about an empty panel's legend."""
+    import warnings
+
+    import warpballoon.scenes.balloon_between_plates as plates
+    from warpballoon.scene import execute
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        summary = execute(plates, ["friction=0.1,inf", "n=12", "steps=4", "max_displacement=0.015",
+                                   "profile_at_contact_angle=12", "vtu=false", "reference=false"], tmp_path, progress=False)
+    assert not [w for w in caught if "legend" in str(w.message)], [str(w.message) for w in caught]
+    assert (tmp_path / "profiles_12deg.png").stat().st_size > 0
+    assert (tmp_path / "dividing_points_12deg.csv").exists()
+    assert summary["contact_angle_profiles"]["contact_angle_deg"] == 12.0

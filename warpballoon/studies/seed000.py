@@ -317,7 +317,7 @@ def dividing_point(alpha, stretch) -> float:
 
 def contact_angle_figures(out: Path, p: dict, results: list[dict], refs: dict, travel: dict) -> dict:
     """Seed 000 Figs. 4-5 at ``profile_at_contact_angle``: ``profiles_<θ>deg.png`` (λα, ρ/r0
-    and Δρ/r0 against the frictionless case, each run beside its meridian reference),
+    and, with μ = 0 among the runs, Δρ/r0 against it; each run beside its meridian reference),
     ``crossings_reference_<θ>deg.csv`` and ``crossings_warpballoon_<θ>deg.csv`` (every
     crossing of two λα curves) and
     ``dividing_points_<θ>deg.csv``; returns the summary's numbers.  ``refs``: {μ: reference
@@ -349,7 +349,7 @@ def contact_angle_figures(out: Path, p: dict, results: list[dict], refs: dict, t
                 if y is not None:
                     panel["curves"].append({"x": prof["alpha_rad"], "y": y, "label": f"warpballoon, mu = {mu:g}",
                                             "style": "points", "color": color})
-    plot_side_by_side(out / f"profiles_{tag}.png", panels, "reference polar angle α [rad]",
+    plot_side_by_side(out / f"profiles_{tag}.png", [pn for pn in panels if pn["curves"]], "reference polar angle α [rad]",
                       f"Meridian at a contact angle of {theta:g}°\n{cite('000', 'Figs. 4, 5')}", figsize=(15, 4.8))
     found = {"reference": crossings({mu: (r.profile["alpha"], r.profile["stretch_meridional"]) for mu, r in refs.items()})}
     # the run's curves of frictions whose references coincide (no slip reached) differ by
