@@ -169,7 +169,7 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
     plate = Plane((0.0, 0.0, z_pole + p["plate_start_gap"]), (0.0, 0.0, -1.0))
     contact = ContactTerm(mesh, plate, friction=mu, tangential_penalty=p["tangential_penalty"])
     allowed = p["penetration"] * obs.mean_edge_length(mesh, st.x)
-    contact.calibrate(st.x, st.pressure, allowed)
+    contact = contact.calibrated(st.x, st.pressure, allowed)
     model = balloon_model(p, mat, [contact])
     st.load = 0.0  # the load parameter is now the plate displacement
     st.history = model.initial_history(st.x, Control(pressure=st.pressure), st.history)

@@ -205,7 +205,7 @@ def build(p: dict):
     allowed = p["penetration"] * obs.mean_edge_length(sector, x)
     if p["tissue"] == "rigid":
         contact = ContactTerm(sector, lumen, friction=0.0)
-        contact.calibrate(x, p["max_pressure"], allowed)
+        contact = contact.calibrated(x, p["max_pressure"], allowed)
     else:
         law = vessel.wall_law(seed001.tissue_wall(p), p["mean_radius"], p["wall_law"])
         contact, allowed = ContactTerm(sector, lumen, friction=0.0, wall=law), None

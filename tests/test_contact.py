@@ -204,7 +204,7 @@ def test_contact_input_errors():
         ContactTerm(m, plane, friction=-0.1)
     term = ContactTerm(m, plane)
     with pytest.raises(ValueError, match="penetration must be positive"):
-        term.calibrate(m.vertices, 1e3, 0.0)
+        term.calibrated(m.vertices, 1e3, 0.0)
     model = Model(m, [MembraneTerm(m, NeoHookean(1e5), 1e-4), term])
     st = model.initial_state()
     st.x[:, 2] = 0.002  # every node above the plate at z = 1 mm, i.e. inside it
@@ -409,9 +409,10 @@ def test_contact_on_a_second_body_is_the_first_body_result_shifted(rng, case):
     x = m.vertices * 1.12 + rng.normal(scale=2e-5, size=m.vertices.shape)
     xx = np.concatenate([other.vertices - [0, 0, 1.0], x])    # the Model's positions
     if law is None:
-        alone.calibrate(x, 1e4, 1e-5)
-        shifted.calibrate(xx, 1e4, 1e-5)
-        assert np.array_equal(alone.k_np, shifted.k_np)
+        before = alone.k_np.copy()
+        alone_k, shifted_k = alone.calibrated(x, 1e4, 1e-5).k_np, shifted.calibrated(xx, 1e4, 1e-5).k_np
+        assert np.array_equal(alone_k, shifted_k) and not np.array_equal(alone_k, before)
+        assert np.array_equal(alone.k_np, before)  # a calibrated copy: the built term is left alone
     assert np.array_equal(shifted.nodes_np, subset + k) and np.array_equal(shifted.contact_nodes, subset + k)
     assert np.array_equal(shifted.force_nodes, subset + k)
     for a, b in zip(alone.gaps(x), shifted.gaps(xx)):

@@ -187,7 +187,7 @@ def test_the_control_poses_the_collider_and_nothing_is_left_behind():
     m = sphere(0.05, 6, 1)
     plate = Plane((0.0, 0.0, 0.0755), (0.0, 0.0, -1.0))
     contact = ContactTerm(m, plate)
-    contact.calibrate(m.vertices * 1.5, 1e4, 1e-5)
+    contact = contact.calibrated(m.vertices * 1.5, 1e4, 1e-5)
     model = sphere_model(0.05, 3e-4, MooneyRivlin(0.9e6, 0.1e6), 6, extra_terms=[contact])
     st = model.initial_state()
     st.x = st.x * 1.5

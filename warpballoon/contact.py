@@ -5,7 +5,7 @@ Normal contact is a penalty energy on the penetration g = max(0, −d) of each n
     E_n = ½ kᵢ g²,
 
 with nodal stiffness kᵢ (N/m) chosen from an expected contact pressure so that the largest
-penetration stays below a stated depth (:meth:`ContactTerm.calibrate`).
+penetration stays below a stated depth (:meth:`ContactTerm.calibrated`).
 
 Friction is incremental and history dependent, for quasi-static load stepping.  A node that
 touches the collider gets an anchor — the point of the collider's surface where it touched
@@ -32,6 +32,7 @@ nothing changes (the lagged fixed point).  μ = 0 is frictionless (no anchors at
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from dataclasses import dataclass, field
 
@@ -210,7 +211,7 @@ class ContactTerm(ContactTermBase):
 
     ``friction`` is the Coulomb coefficient μ ≥ 0 (``float('inf')`` for no-slip).
     ``stiffness`` is the nodal penalty stiffness, N/m (scalar or per node); usually set
-    by :meth:`calibrate` instead.  ``tangential_penalty`` is κ, the stick stiffness as a
+    by :meth:`calibrated` instead.  ``tangential_penalty`` is κ, the stick stiffness as a
     fraction of it at finite μ (module docstring).  ``first_node`` is the global number of the mesh's node 0
     in a Model of several bodies: ``nodes`` are the mesh's own numbers, :attr:`nodes_np`
     (and everything the term reports) the Model's, ``nodes + first_node``; positions x are
@@ -259,16 +260,18 @@ class ContactTerm(ContactTermBase):
         body = x[self.first_node:self.first_node + self.mesh.n_nodes]
         return self.mesh.nodal_areas(body)[self.local_nodes]
 
-    # ---- parameters (set while building the model, before a run) ---------------------
-    def calibrate(self, x: np.ndarray, pressure: float, penetration: float) -> None:
-        """Set kᵢ so that a contact pressure ``pressure`` (Pa) on the current nodal area (at
-        the Model's positions ``x``, m) gives half the allowed ``penetration`` (m)."""
+    # ---- parameters (chosen while building the model, before a run) ------------------
+    def calibrated(self, x: np.ndarray, pressure: float, penetration: float) -> "ContactTerm":
+        """This term with kᵢ such that a contact pressure ``pressure`` (Pa) on the current
+        nodal area (at the Model's positions ``x``, m) gives half the allowed
+        ``penetration`` (m); the term itself is left as it is."""
         if self.wall is not None:
             raise ValueError("a compliant wall sets its own stiffness: calibrate only rigid contact")
         if penetration <= 0 or not np.isfinite(penetration):
             raise ValueError(f"allowed penetration must be positive, got {penetration}")
-        area = self._nodal_areas(x)
-        self.k_np = 2.0 * abs(pressure) * area / penetration
+        term = copy.copy(self)
+        term.k_np = 2.0 * abs(pressure) * self._nodal_areas(x) / penetration
+        return term
 
     # ---- history (anchors, lagged normal force, stick/slip) -------------------------
     def initial_history(self, x: np.ndarray, control) -> ContactHistory:
