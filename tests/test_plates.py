@@ -249,6 +249,16 @@ def test_newton_iterations_do_not_grow_with_the_mesh(tmp_path, monkeypatch):
             assert a[key] == pytest.approx(b[key], rel=1e-7), key
 
 
+def test_stick_slip_costs_newton_little_more_than_no_slip(tmp_path):
+    """Under gas control Newton descends the sealed balloon's potential E + Φ(V), and the
+    residual filter may not overrule it: the filter had accepted steps that carried a
+    sliding node back and forth across its anchor (μ = 0.1 took 7.0×, μ = 0.3 2.75× the
+    no-slip run's Newton iterations here, failed solves included; now about 1.75×)."""
+    its = {mu: _squeeze(tmp_path, 20, f"mu{mu}", f"friction={mu}")[1]["newton"]["iterations"]
+           for mu in ("inf", "0.1", "0.3")}
+    assert its["0.1"] <= 2.5 * its["inf"] and its["0.3"] <= 2.5 * its["inf"], its
+
+
 def test_references_start_where_the_plate_touches(tmp_path):
     """With ``plate_start_gap`` the plate touches after that much travel; the ODE counts
     its displacement from touch.  The references were compared at the plate's own
