@@ -170,10 +170,12 @@ def test_tension_field_gradient_in_taut_wrinkled_and_slack_states(rng, material)
 
 
 def test_gas_law():
-    gas = GasLaw("adiabatic", 1.4)
+    law = GasLaw("adiabatic", 1.4)
     with pytest.raises(ValueError, match="charge"):
-        gas.pressure(1.0)
-    gas.charge(1e5, 2e-3)
+        law.pressure(1.0)
+    gas = law.charge(1e5, 2e-3)
+    with pytest.raises(ValueError, match="charge"):  # a charged copy: the law is left alone
+        law.pressure(1.0)
     assert gas.pressure(1e-3) == pytest.approx(1e5 * 2 ** 1.4)
     assert gas.volume_at(gas.pressure(1.3e-3)) == pytest.approx(1.3e-3)
     h = 1e-3
@@ -188,7 +190,7 @@ def test_gas_law():
 def test_gas_potential_is_minus_the_work_of_the_pressure(gas):
     """dΦ/dV = −p(V) (central differences): the Newton line search under gas control
     descends E + Φ(V), so Φ must be the potential of exactly this law."""
-    gas.charge(2e4, 3e-3)
+    gas = gas.charge(2e4, 3e-3)
     for v in (1e-3, 3e-3, 7e-3):
         h = 1e-6 * v
         fd = (gas.potential(v + h) - gas.potential(v - h)) / (2 * h)

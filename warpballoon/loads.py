@@ -15,6 +15,8 @@ Units: Pa, m³, N.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import warp as wp
 
@@ -184,8 +186,8 @@ class GasLaw:
     """A fixed amount of ideal gas enclosed by the membrane: p V^γ = C.
 
     ``kind="isothermal"`` is γ = 1 (pV = const), ``"adiabatic"`` uses the heat-capacity
-    ratio ``gamma`` (1.4 for air).  :meth:`charge` fixes C from the state after
-    pre-inflation.  The volume is whatever the model measures (an octant model's volume
+    ratio ``gamma`` (1.4 for air).  :meth:`charge` gives the law with C fixed by the state
+    after pre-inflation.  The volume is whatever the model measures (an octant model's volume
     is an eighth of the balloon's; C scales with it and p does not).  Units: Pa, m³.
     """
 
@@ -199,11 +201,14 @@ class GasLaw:
         self.constant = None
 
     def charge(self, pressure: float, volume: float) -> "GasLaw":
+        """This law charged with the gas at ``pressure`` (Pa) in ``volume`` (m³): a copy that
+        knows C; the law itself is left as it is."""
         if pressure <= 0 or volume <= 0:
             raise ValueError(f"the gas needs a positive pressure and volume to start from, got "
                              f"p = {pressure} Pa, V = {volume} m^3")
-        self.constant = float(pressure) * float(volume) ** self.gamma
-        return self
+        gas = copy.copy(self)
+        gas.constant = float(pressure) * float(volume) ** self.gamma
+        return gas
 
     def _check(self):
         if self.constant is None:
@@ -314,8 +319,7 @@ class AmbientGas(GasLaw):
         self.ambient = float(ambient)
 
     def charge(self, pressure: float, volume: float) -> "AmbientGas":
-        super().charge(pressure + self.ambient, volume)
-        return self
+        return super().charge(pressure + self.ambient, volume)
 
     def pressure(self, volume: float) -> float:
         return super().pressure(volume) - self.ambient
