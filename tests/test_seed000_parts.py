@@ -139,3 +139,19 @@ def test_table2_rows_and_the_side_by_side_figure(tmp_path):
     plot_side_by_side(tmp_path / "f.png", [{"ylabel": "y", "curves": [dict(curve, style="points"), curve]},
                                            {"ylabel": "z", "curves": [curve]}], "x", "title")
     assert (tmp_path / "f.png").stat().st_size > 0
+
+
+def test_many_curves_share_one_legend_beside_the_panels(tmp_path, monkeypatch):
+    """Seed 000's 60° figure has 14 curves a panel: per-panel legends covered the data."""
+    import matplotlib.figure
+
+    saved = []
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", lambda fig, path, **kw: saved.append(fig))
+    curves = [{"x": [0, 1], "y": [k, k + 1], "label": f"mu = {k}"} for k in range(8)]
+    plot_side_by_side(tmp_path / "many.png", [{"ylabel": "y", "curves": curves}, {"ylabel": "z", "curves": curves}],
+                      "x")
+    plot_side_by_side(tmp_path / "few.png", [{"ylabel": "y", "curves": curves[:2]}, {"ylabel": "z", "curves": []}], "x")
+    many, few = saved
+    assert len(many.legends) == 1 and len(many.legends[0].get_texts()) == 8
+    assert all(ax.get_legend() is None for ax in many.axes)
+    assert not few.legends and few.axes[0].get_legend() is not None and few.axes[1].get_legend() is None

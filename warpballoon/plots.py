@@ -309,6 +309,9 @@ def render_cross_sections(path: Path, sections: list[dict], angle: float, title:
     plt.close(fig)
 
 
+AXES_LEGEND_MAX = 6  # labels a panel's own legend may hold before one legend goes beside the panels
+
+
 def plot_side_by_side(path: Path, panels: list[dict], xlabel: str, title: str = "",
                       figsize: tuple[float, float] = (11, 4.2)) -> None:
     """One row of panels sharing the x label, each with its own y label.
@@ -316,6 +319,8 @@ def plot_side_by_side(path: Path, panels: list[dict], xlabel: str, title: str = 
     Each panel: {"ylabel", "curves": [...]}; each curve: x, y, label and optional style
     ('points': markers, as for simulated nodes or bin means; 'line', the default: a line,
     as for a reference solution) and optional color (a simulation and its reference alike).
+    More than :data:`AXES_LEGEND_MAX` labels go into one legend beside the panels (each
+    label once), so that they cover no data.
     """
     import matplotlib
 
@@ -323,18 +328,26 @@ def plot_side_by_side(path: Path, panels: list[dict], xlabel: str, title: str = 
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(panels), figsize=figsize, dpi=120, squeeze=False)
+    legend = {}
     for ax, panel in zip(axes[0], panels):
         for c in panel["curves"]:
             if c.get("style") == "points":
-                ax.plot(c["x"], c["y"], "o", ms=3, label=c["label"], color=c.get("color"))
+                line, = ax.plot(c["x"], c["y"], "o", ms=3, label=c["label"], color=c.get("color"))
             else:
-                ax.plot(c["x"], c["y"], "-", lw=1.2, label=c["label"], color=c.get("color"))
+                line, = ax.plot(c["x"], c["y"], "-", lw=1.2, label=c["label"], color=c.get("color"))
+            legend.setdefault(c["label"], line)
         ax.set_xlabel(xlabel)
         ax.set_ylabel(panel["ylabel"])
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    beside = max((len(pn["curves"]) for pn in panels), default=0) > AXES_LEGEND_MAX
+    if beside:
+        fig.legend(list(legend.values()), list(legend), loc="center right", fontsize=8)
+    else:
+        for ax, panel in zip(axes[0], panels):
+            if panel["curves"]:
+                ax.legend(fontsize=8)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 0.86, 1.0) if beside else None)
     fig.savefig(path)
     plt.close(fig)
