@@ -293,7 +293,7 @@ class ContactTerm(ContactTermBase):
         offset = self.collider.offset_at(load)
         p = x[self.nodes_np]
         d, n = self.collider.query(p, load)
-        if load != history.load:  # the first commit of a step: it started where the last one ended
+        if self.friction > 0 and load != history.load:  # a step's first commit: where it started (anchoring)
             h["origin"] = h["previous"]
             known = np.all(np.isfinite(h["origin"]), axis=1)
             start = np.full(len(d), np.nan)

@@ -195,7 +195,7 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
                 # −f + (p − p_gas(V)) ∂V/∂x at an iterate whose p is not yet the gas's
                 slope_pi = -float(fr @ dq)
                 if mode == "gas":
-                    slope_pi += (p - gas.pressure(model.volume(x))) * float(b @ dq)
+                    slope_pi += (p - gas.pressure(c + target(p))) * float(b @ dq)  # c + target: V(x)
                 use_potential = mode in ("pressure", "gas") and slope_pi < 0.0
                 step = 1.0
                 for _ls in range(10):
