@@ -36,7 +36,7 @@ from warpballoon.model import Control, Model
 from warpballoon.plots import render_surface
 from warpballoon.reference import PlatesReferences
 from warpballoon.cli import script_main
-from warpballoon.scene import Param, length, positive
+from warpballoon.scene import CONTACT_PARAMETERS, Param, contact_enforcement, length, positive
 from warpballoon.setups import inflation, sphere_model
 from warpballoon.solvers.loadstep import StepFailed, continuation
 from warpballoon.studies import seed000
@@ -66,6 +66,7 @@ PARAMETERS = [
           "(seed 000 Figs. 4, 5: 60), at each friction's own travel; 0 = none"),
     Param("plate_start_gap", 0.0, "m", "gap between the plate and the pole before the squeeze"),
     Param("penetration", 0.002, "-", "allowed penetration as a fraction of the element size"),
+    *CONTACT_PARAMETERS,
     Param("tangential_penalty", TANGENTIAL_PENALTY, "-", "stick stiffness over the normal penalty stiffness at "
           "0 < friction < inf: a sticking node drifts up to friction/this times its penetration"),
     Param("membrane_law", "tension_field", "-", "tension_field (wrinkling relaxation) or plain"),
@@ -167,8 +168,10 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
     mesh = free_model.mesh
     z_pole = float(st.x[:, 2].max())  # first touch
     plate = Plane((0.0, 0.0, z_pole + p["plate_start_gap"]), (0.0, 0.0, -1.0))
-    contact = ContactTerm(mesh, plate, friction=mu, tangential_penalty=p["tangential_penalty"])
-    allowed = p["penetration"] * obs.mean_edge_length(mesh, st.x)
+    size = obs.mean_edge_length(mesh, st.x)
+    contact = ContactTerm(mesh, plate, friction=mu, tangential_penalty=p["tangential_penalty"],
+                          **contact_enforcement(p, size))
+    allowed = p["penetration"] * size
     contact = contact.calibrated(st.x, st.pressure, allowed)
     model = balloon_model(p, mat, [contact])
     st.load = 0.0  # the load parameter is now the plate displacement

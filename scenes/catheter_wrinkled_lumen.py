@@ -35,7 +35,7 @@ from warpballoon.contact import ContactTerm, contact_forces_kernel
 from warpballoon.io import write_table
 from warpballoon.materials import URETHRA_WALLS, Ogden
 from warpballoon.cli import script_main
-from warpballoon.scene import Param, default_of, ignored, length, positive
+from warpballoon.scene import CONTACT_PARAMETERS, Param, contact_enforcement, default_of, ignored, length, positive
 from warpballoon.sensing import maxima
 from warpballoon.setups import inflation, tube_mesh, tube_model
 from warpballoon.solvers.loadstep import continuation
@@ -65,6 +65,7 @@ PARAMETERS = [
     Param("fine_until", 2e3, "Pa", "end of the compliant range"),
     Param("growth", 1.1, "-", "step growth factor above fine_until"),
     Param("penetration", 0.01, "-", "allowed penetration as a fraction of the element size (rigid)"),
+    *CONTACT_PARAMETERS,
     Param("tissue", "rigid", "-", "rigid, compliant (lumped HGO wall) or continuum (HGO bilayer solid)"),
     Param("tissue_set", "average", "-", "HGO parameters: average (seed 001 Table 2 last row) or sample1"),
     Param("tissue_c", 0.0, "Pa", "dense-layer HGO c overriding tissue_set (0: the set's; the loose layer's is c/208)"),
@@ -100,8 +101,8 @@ def check(p: dict) -> None:
     if tissue != "compliant":
         ignored(p, PARAMETERS, ["wall_law"], f"tissue={tissue}", "tissue=compliant")
     else:
-        ignored(p, PARAMETERS, ["penetration"], "tissue=compliant (its wall law sets the give)",
-                "tissue=rigid or tissue=continuum")
+        ignored(p, PARAMETERS, ["penetration", "contact", "contact_tolerance"],
+                "tissue=compliant (its wall law sets the give)", "tissue=rigid or tissue=continuum")
     _require(0 <= p["aspect"] < p["mean_radius"] - p["distance"],
              f"aspect must lie in [0, mean_radius - distance), got {p['aspect']} m")
     _require(tissue in ("rigid", "compliant", "continuum"),
@@ -192,9 +193,11 @@ def build(p: dict):
     free = tube_model(r0, p["thickness"], mat, length, p["n_theta"], 1)
     if p["tissue"] == "continuum":
         tissue = prestretched(p)
-        allowed = p["penetration"] * (r0 * tissue.mesh.angle / n_s)
+        size = r0 * tissue.mesh.angle / n_s
+        allowed = p["penetration"] * size
         model, contact = vessel.balloon_in_vessel(r0, p["thickness"], mat, length, n_s, tissue.mesh, tissue.wall,
-                                                  p["max_pressure"] / allowed, p["bulk_modulus"])
+                                                  p["max_pressure"] / allowed, p["bulk_modulus"],
+                                                  **contact_enforcement(p, size))
         return mat, free, model, contact, tissue.mesh, allowed
     # with aspect 0 the count only sets the sector (a quarter below 2): the collider needs one
     lumen = WrinkledLumen(p["mean_radius"], p["aspect"], max(p["wrinkles"], 2),
@@ -204,7 +207,7 @@ def build(p: dict):
     x = sector.vertices
     allowed = p["penetration"] * obs.mean_edge_length(sector, x)
     if p["tissue"] == "rigid":
-        contact = ContactTerm(sector, lumen, friction=0.0)
+        contact = ContactTerm(sector, lumen, friction=0.0, **contact_enforcement(p, obs.mean_edge_length(sector, x)))
         contact = contact.calibrated(x, p["max_pressure"], allowed)
     else:
         law = vessel.wall_law(seed001.tissue_wall(p), p["mean_radius"], p["wall_law"])

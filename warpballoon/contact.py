@@ -27,7 +27,22 @@ stick; 2e-5 at μ = 0.1; κ = 0.01 moves them by 2e-3).  After each converged st
 :meth:`ContactTerm.commit` moves the anchors of slipping nodes to where the slip leaves them,
 anchors new contacts and releases nodes that lifted off; the load stepper re-solves until
 nothing changes (the lagged fixed point).  μ = 0 is frictionless (no anchors at all) and
-μ = inf is no-slip (the stick energy without a cap, with κ = 1: there is no kink).  Units: m, N, J.
+μ = inf is no-slip (the stick energy without a cap, with κ = 1: there is no kink).
+
+Exact enforcement (``enforcement="augmented"``) adds a nodal multiplier λᵢ ≥ 0 (N), kept
+in the history, and the normal energy becomes the augmented Lagrangian
+
+    E_n = ⟨λᵢ − kᵢ d⟩₊² / (2 kᵢ)                   (the penalty when λᵢ = 0),
+
+whose force on the node is the contact force r = ⟨λᵢ − kᵢ d⟩₊ along the normal.  Each
+commit sets λᵢ ← r (Uzawa), and the load stepper solves the step again until no node's
+multiplier moves by more than kᵢ·``tolerance``: then every node that carries a force lies
+within ``tolerance`` of the surface, and none that lies off it carries one, whatever kᵢ
+is (kᵢ only sets how fast the updates converge).  A node is in contact where its
+multiplier is positive, and the committed multipliers are the contact forces in
+equilibrium with the committed positions (:meth:`ContactTerm.nodal_forces`).  Friction
+caps the tangential force at μλᵢ, as it does at μ times the lagged penalty force.
+Units: m, N, J.
 """
 
 from __future__ import annotations
@@ -48,6 +63,7 @@ wp.set_module_options(FORWARD_ONLY)  # see warpballoon.kernels
 f64 = wp.float64
 
 FREE, STICK, SLIP = 0, 1, 2
+ENFORCEMENTS = ("penalty", "augmented")
 TANGENTIAL_PENALTY = 0.1  # κ, the stick stiffness over the normal penalty stiffness (see above)
 
 
@@ -75,17 +91,26 @@ def wall_stiffness(delta: wp.float64, q: wp.array(dtype=wp.float64), step: wp.fl
 def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, no_slip: int,
                 anchored: int, anchor: wp.vec3d, anchor_n: wp.vec3d, law_q: wp.array(dtype=wp.float64),
                 law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
-                tangential: wp.float64):
+                tangential: wp.float64, lam: wp.float64, reported: int):
     """Contact energy of one node and its gradient ∂E/∂p.
 
     Rigid collider: penalty ½ s k d² with k the nodal stiffness and s the Control's
-    ``penalty_scale``.  Compliant wall (a law table with more than one sample): k is the
-    node's area and the energy k Ψ(−d).  Friction: stick stiffness ``tangential`` · k.
+    ``penalty_scale``; with a multiplier λ > 0 the augmented Lagrangian ⟨λ − s k d⟩₊²/(2 s k).
+    Compliant wall (a law table with more than one sample): k is the node's area and the
+    energy k Ψ(−d).  Friction: stick stiffness ``tangential`` · k.  ``reported`` = 1: the
+    normal force is the multiplier itself (the committed contact force), no energy.
     """
     d, n = signed_distance(p, c)
     e = f64(0.0)
     g = wp.vec3d()
-    if d < f64(0.0):
+    if reported == 1:
+        g = -lam * n
+    elif lam > f64(0.0):
+        r = lam - scale * k * d
+        if r > f64(0.0):
+            e = r * r / (f64(2.0) * scale * k)
+            g = -r * n
+    elif d < f64(0.0):
         if law_q.shape[0] > 1:
             psi, q = wall_energy(-d, law_q, law_psi, law_step)
             e = k * psi
@@ -113,11 +138,12 @@ def contact_forces_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int
                           anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
                           anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
                           law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
-                          tangential: wp.float64, energy: wp.array(dtype=wp.float64), f: wp.array(dtype=wp.vec3d)):
+                          tangential: wp.float64, lam: wp.array(dtype=wp.float64), reported: int,
+                          energy: wp.array(dtype=wp.float64), f: wp.array(dtype=wp.vec3d)):
     j = wp.tid()
     i = nodes[j]
     e, g = node_energy(x[i], c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j], law_q, law_psi,
-                       law_step, scale, tangential)
+                       law_step, scale, tangential, lam[j], reported)
     if e != f64(0.0):
         wp.atomic_add(energy, 0, e)
     f[i] = f[i] - g
@@ -129,11 +155,13 @@ def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=in
                            anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
                            anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
                            law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
-                           tangential: wp.float64, hess: wp.array3d(dtype=wp.float64)):
+                           tangential: wp.float64, lam: wp.array(dtype=wp.float64), reported: int,
+                           hess: wp.array3d(dtype=wp.float64)):
     """3×3 nodal Hessian of :func:`node_energy`, in closed form.
 
     Normal part, with n = ∇d and ∇n = ∇²d from :func:`signed_distance_hessian`:
-    penalty ½ s k d² → s k (n nᵀ + d ∇n); compliant wall k Ψ(−d) → k (q'(−d) n nᵀ − q(−d) ∇n),
+    penalty ½ s k d² → s k (n nᵀ + d ∇n); augmented, r = λ − s k d > 0 → s k n nᵀ − r ∇n;
+    compliant wall k Ψ(−d) → k (q'(−d) n nᵀ − q(−d) ∇n),
     q' the slope of the table segment in use.  Friction part: κ k P (stick) or
     (μFₙ/|u|)(P − t tᵀ) (slip), P = I − nₐ nₐᵀ.  After each commit a slipping node sits
     exactly on the stick–slip kink κ k·m = cap; the Hessian takes one branch there (a
@@ -143,7 +171,11 @@ def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=in
     i = nodes[j]
     d, n, hd = signed_distance_hessian(x[i], c)
     hn = wp.mat33d()
-    if d < f64(0.0):
+    if lam[j] > f64(0.0):
+        r = lam[j] - scale * k[j] * d
+        if r > f64(0.0):
+            hn = wp.outer(n, n) * (scale * k[j]) - hd * r
+    elif d < f64(0.0):
         if law_q.shape[0] > 1:
             psi, q = wall_energy(-d, law_q, law_psi, law_step)
             hn = (wp.outer(n, n) * wall_stiffness(-d, law_q, law_step) - hd * q) * k[j]
@@ -177,7 +209,8 @@ class ContactHistory:
     ``previous`` (body-fixed positions at the last commit, m) and ``load`` (its load
     parameter); ``origin`` the body-fixed positions where the step being solved started (the
     last commit at an earlier load), ``gaps`` the gaps (m) at the starts of this step and the
-    one before, ``gap_loads`` their loads (nan where unknown).  Never changed in place."""
+    one before, ``gap_loads`` their loads (nan where unknown); ``multiplier`` the
+    augmented-Lagrangian multipliers (N; zero under a penalty).  Never changed in place."""
 
     k: np.ndarray
     anchored: np.ndarray
@@ -190,6 +223,7 @@ class ContactHistory:
     origin: np.ndarray
     gaps: np.ndarray
     gap_loads: np.ndarray
+    multiplier: np.ndarray
     _device: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # Warp copies, made lazily
 
     def device_arrays(self, term: "ContactTerm") -> dict:
@@ -201,7 +235,8 @@ class ContactHistory:
             self._device.update(k=wp.array(self.k, dtype=f64, device=dev), cap=wp.array(cap, dtype=f64, device=dev),
                                 anchored=wp.array(anchored, dtype=int, device=dev),
                                 anchor=wp.array(self.anchor, dtype=wp.vec3d, device=dev),
-                                anchor_n=wp.array(self.anchor_n, dtype=wp.vec3d, device=dev))
+                                anchor_n=wp.array(self.anchor_n, dtype=wp.vec3d, device=dev),
+                                lam=wp.array(self.multiplier, dtype=f64, device=dev))
         return self._device
 
 
@@ -216,13 +251,20 @@ class ContactTerm(ContactTermBase):
     in a Model of several bodies: ``nodes`` are the mesh's own numbers, :attr:`nodes_np`
     (and everything the term reports) the Model's, ``nodes + first_node``; positions x are
     always the Model's.
+
+    ``enforcement`` is ``"penalty"`` or ``"augmented"`` (exact, to ``tolerance`` m: the
+    module docstring); the stiffness then only regularises.
     """
 
     name = "contact"
 
     def __init__(self, mesh: Mesh, collider: Collider, friction: float = 0.0, stiffness=1.0,
                  nodes=None, wall: "WallLaw | None" = None, device=None, name: str = "contact",
-                 first_node: int = 0, tangential_penalty: float = TANGENTIAL_PENALTY):
+                 first_node: int = 0, tangential_penalty: float = TANGENTIAL_PENALTY,
+                 enforcement: str = "penalty", tolerance: float | None = None):
+        self.augmented, self.tolerance = check_enforcement(enforcement, tolerance)
+        if self.augmented and wall is not None:
+            raise ValueError("a compliant wall's law is its contact physics: it takes no augmented enforcement")
         friction = float(friction)
         if not (friction >= 0.0):
             raise ValueError(f"friction coefficient must be >= 0 (inf for no-slip), got {friction}")
@@ -279,16 +321,18 @@ class ContactTerm(ContactTermBase):
         return ContactHistory(k=self.k_np.copy(), anchored=np.zeros(m, np.int32), anchor=np.zeros((m, 3)),
                               anchor_n=np.zeros((m, 3)), normal_force=np.zeros(m), status=np.zeros(m, np.int32),
                               previous=np.full((m, 3), np.nan), load=np.nan, origin=np.full((m, 3), np.nan),
-                              gaps=np.full((2, m), np.nan), gap_loads=np.full(2, np.nan))
+                              gaps=np.full((2, m), np.nan), gap_loads=np.full(2, np.nan), multiplier=np.zeros(m))
 
     def commit(self, x: np.ndarray, control, history: ContactHistory) -> tuple[ContactHistory, float]:
         """The history after converged positions x: anchors, lagged normal forces and
         stick/slip, and how much it changed — the number of nodes that touched or lifted
         off plus the largest change of a nodal tangential force relative to the largest
-        normal force (0 when nothing changed)."""
+        normal force (0 when nothing changed); with augmented enforcement the multipliers
+        too, and while a multiplier moves by more than k·tolerance the largest such move
+        over k·tolerance (≥ 1) is added."""
         h = {name: np.array(getattr(history, name)) for name in
              ("k", "anchored", "anchor", "anchor_n", "normal_force", "status", "previous", "origin", "gaps",
-              "gap_loads")}
+              "gap_loads", "multiplier")}
         load = control.load
         offset = self.collider.offset_at(load)
         p = x[self.nodes_np]
@@ -302,8 +346,13 @@ class ContactTerm(ContactTermBase):
             h["gaps"] = np.stack([h["gaps"][1], start])
             h["gap_loads"] = np.array([h["gap_loads"][1], history.load])
         k = h["k"]
-        touching = d < 0.0
+        force = np.maximum(h["multiplier"] - k * d, 0.0) if self.augmented else None
+        touching = force > 0.0 if self.augmented else d < 0.0
         changed = 0.0
+        if self.augmented:
+            violation = float(np.max(np.abs(force - h["multiplier"]) / k, initial=0.0))
+            changed = violation / self.tolerance if violation > self.tolerance else 0.0
+            h["multiplier"] = force
         if self.wall is not None:
             # the wall pushes on the balloon's current area: lag the nodal areas like the
             # friction state, so a converged step has them consistent with its shape
@@ -311,8 +360,11 @@ class ContactTerm(ContactTermBase):
             if touching.any():
                 changed = float(np.max(np.abs(area - k)[touching]) / np.max(area[touching]))
             h["k"] = k = area
-        fn = np.where(touching, -k * d, 0.0) if self.wall is None else \
-            np.where(touching, k * self.wall.pressure_at(np.maximum(-d, 0.0)), 0.0)
+        if self.augmented:
+            fn = force
+        else:
+            fn = np.where(touching, -k * d, 0.0) if self.wall is None else \
+                np.where(touching, k * self.wall.pressure_at(np.maximum(-d, 0.0)), 0.0)
         if self.friction > 0:
             body = p - offset
             new = touching & (h["anchored"] == 0)
@@ -426,15 +478,16 @@ class ContactTerm(ContactTermBase):
         return self.nodes_np[moved], ((target - g)[moved])[:, None] * n[moved]
 
     # ---- energy terms ---------------------------------------------------------------
-    def _inputs(self, x, control, history: ContactHistory):
+    def _inputs(self, x, control, history: ContactHistory, reported: int = 0):
         dev = history.device_arrays(self)
         return [x, self.nodes, self.collider.params_at(control.load), dev["k"], dev["cap"], self.no_slip,
                 dev["anchored"], dev["anchor"], dev["anchor_n"], self.law_q, self.law_psi, f64(self.law_step),
-                f64(control.penalty_scale), f64(self.tangential_penalty)]
+                f64(control.penalty_scale), f64(self.tangential_penalty), dev["lam"], reported]
 
-    def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control, history: ContactHistory) -> None:
-        wp.launch(contact_forces_kernel, dim=len(self.nodes_np), inputs=self._inputs(x, control, history) + [energy, f],
-                  device=self.device)
+    def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control, history: ContactHistory,
+                   reported: int = 0) -> None:
+        wp.launch(contact_forces_kernel, dim=len(self.nodes_np),
+                  inputs=self._inputs(x, control, history, reported) + [energy, f], device=self.device)
 
     def hessian_blocks(self, x: wp.array, control, history: ContactHistory) -> tuple[np.ndarray, np.ndarray]:
         hb = wp.empty((len(self.nodes_np), 3, 3), dtype=f64, device=self.device)
@@ -461,13 +514,14 @@ class ContactTerm(ContactTermBase):
                      history: ContactHistory | None = None) -> np.ndarray:
         """Force (N) the collider exerts on each contact node, normal and friction, (m, 3),
         under ``control`` (default: no load) with ``history`` (default: the initial one,
-        no friction anchors)."""
+        no friction anchors).  With augmented enforcement the normal force is the
+        history's multiplier (the force the committed positions are in equilibrium with)."""
         control = Control() if control is None else control
         history = self.initial_history(x, control) if history is None else history
         xw = wp.array(x, dtype=wp.vec3d, device=self.device)
         f = wp.zeros(len(x), dtype=wp.vec3d, device=self.device)
         e = wp.zeros(1, dtype=f64, device=self.device)
-        self.add_forces(xw, f, e, control, history)
+        self.add_forces(xw, f, e, control, history, reported=int(self.augmented))
         return f.numpy()[self.nodes_np]
 
     def stick_drift(self, x: np.ndarray, load: float, history: ContactHistory) -> float:
@@ -489,6 +543,20 @@ class ContactTerm(ContactTermBase):
             i = int(self.nodes_np[inside[np.argmin(d[inside])]])
             raise ValueError(f"{len(inside)} membrane node(s) start inside the {self.collider.name} collider "
                              f"(deepest: node {i}, {-d.min():.3g} m inside); move the collider or the mesh")
+
+
+def check_enforcement(enforcement: str, tolerance: float | None) -> tuple[bool, float | None]:
+    """(augmented?, tolerance in m) of a contact term's ``enforcement`` and ``tolerance``;
+    ValueError for an unknown enforcement, or an augmented one without a finite positive
+    tolerance."""
+    if enforcement not in ENFORCEMENTS:
+        raise ValueError(f"contact enforcement must be one of {ENFORCEMENTS}, got {enforcement!r}")
+    if enforcement == "penalty":
+        return False, None
+    tolerance = float("nan") if tolerance is None else float(tolerance)
+    if not (np.isfinite(tolerance) and tolerance > 0.0):
+        raise ValueError(f"augmented contact needs a positive gap tolerance (m), got {tolerance}")
+    return True, tolerance
 
 
 class WallLaw:

@@ -201,9 +201,18 @@ class ContactTermBase(Term):
         ``control`` (default: no load) with the term's ``history`` (default: its initial
         history, for terms that keep one)."""
 
+    augmented = False  # exact enforcement: contact is where the history's multiplier is positive
+
     def node_gaps(self, x: np.ndarray, load: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """(contact nodes, their signed gaps (m)) at positions x (see :meth:`gaps`)."""
         return self.contact_nodes, self.gaps(x, load)[0]
+
+    def in_contact(self, x: np.ndarray, load: float = 0.0, history=None) -> np.ndarray:
+        """Which contact nodes touch at positions x: a negative gap under a penalty, a
+        positive multiplier of ``history`` under augmented enforcement."""
+        if self.augmented:
+            return np.asarray(history.multiplier) > 0.0
+        return self.gaps(x, load)[0] < 0.0
 
     def initial_penetration(self, x: np.ndarray, load: float = 0.0) -> None:
         """Raise ValueError if a contact node already penetrates at positions ``x`` (the

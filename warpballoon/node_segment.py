@@ -15,15 +15,22 @@ to the vertex) is found again at every evaluation (contact detection against the
 deformed boundary at every Newton iteration); a slave farther than ``cutoff`` from the
 polyline is not in contact.  The first and last segments are extended past the symmetry
 planes that bound the polyline.
+
+With ``enforcement="augmented"`` each slave carries a multiplier λ ≥ 0 (N) in the history
+and the energy is ⟨λ − k A_s g⟩₊² / (2 k A_s), whose force r = ⟨λ − k A_s g⟩₊ acts along
+∇g; each commit sets λ ← r (Uzawa) until no multiplier moves by more than k A_s times
+``tolerance`` (m), as for the rigid colliders (:mod:`warpballoon.contact`).
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
 
+from .contact import check_enforcement
 from .membrane import accumulate_kernel
 from .model import Control, ContactTermBase
 
@@ -32,18 +39,28 @@ _E = np.array([[0.0, 1.0], [-1.0, 0.0]])   # ∂²(u × v)/∂u∂v
 WINDOW = 4  # masters per slave in the Hessian's fixed pattern
 
 
+@dataclass(frozen=True)
+class SegmentHistory:
+    """The augmented-Lagrangian multipliers (N) of the slaves, zero under a penalty."""
+
+    multiplier: np.ndarray
+
+
 class SegmentContactTerm(ContactTermBase):
     """Penalty contact of ``slaves`` (global node numbers, tributary areas ``areas`` m²)
     against the ordered polyline ``masters`` (global node numbers), stiffness ``stiffness``
     (Pa/m).  The free side is on the left of the polyline's direction.
 
     The contact protocol's load parameter does not move anything here (both bodies are
-    solved for); ``load`` is accepted and ignored, as are ``control`` and ``history``
-    (frictionless penalty contact has none)."""
+    solved for); ``load`` is accepted and ignored, as is ``control``.  ``enforcement``
+    and ``tolerance`` (m) as for :class:`warpballoon.contact.ContactTerm`; the history is
+    a :class:`SegmentHistory` (None is read as no multipliers)."""
 
     name = "two_body_contact"
 
-    def __init__(self, slaves, areas, masters, stiffness: float, cutoff: float, name: str = "two_body_contact"):
+    def __init__(self, slaves, areas, masters, stiffness: float, cutoff: float, name: str = "two_body_contact",
+                 enforcement: str = "penalty", tolerance: float | None = None):
+        self.augmented, self.tolerance = check_enforcement(enforcement, tolerance)
         if not stiffness > 0 or not cutoff > 0:
             raise ValueError("contact stiffness and cutoff must be positive")
         self.slaves, self.masters = np.asarray(slaves, int), np.asarray(masters, int)
@@ -185,27 +202,60 @@ class SegmentContactTerm(ContactTermBase):
               - (n_num / length**2)[:, None, None] * hl + (2.0 * n_num / length**3)[:, None, None] * outer(dl, dl))
         return g, dg, hg
 
-    def _active(self, x: np.ndarray):
+    def _multipliers(self, history) -> np.ndarray | None:
+        return history.multiplier if self.augmented and history is not None else None
+
+    def _active(self, x: np.ndarray, lam: np.ndarray | None = None):
+        """The slaves that carry a force at x (a negative gap, or under augmented
+        enforcement λ − k A g > 0), with :meth:`pairs`."""
         seg, gap, kind = self.pairs(x)
-        active = np.flatnonzero((seg >= 0) & (gap < 0.0))
+        if lam is None:
+            active = np.flatnonzero((seg >= 0) & (gap < 0.0))
+        else:
+            active = np.flatnonzero((seg >= 0) & (lam - self.stiffness * self.areas * gap > 0.0))
         return active, seg, kind, gap
 
+    def initial_history(self, x: np.ndarray, control) -> SegmentHistory:
+        return SegmentHistory(np.zeros(len(self.slaves)))
+
+    def commit(self, x: np.ndarray, control, history) -> tuple[SegmentHistory, float]:
+        """Under augmented enforcement the multipliers after converged positions x, λ ← r,
+        and the largest move of one over k A·tolerance when that exceeds 1 (else 0);
+        under a penalty ``history`` unchanged."""
+        if not self.augmented:
+            return history, 0.0
+        lam = self._multipliers(history)
+        seg, gap, _ = self.pairs(x)
+        ka = self.stiffness * self.areas
+        force = np.where(seg >= 0, np.maximum(lam - ka * gap, 0.0), 0.0)
+        violation = float(np.max(np.abs(force - lam) / ka, initial=0.0))
+        return SegmentHistory(force), (violation / self.tolerance if violation > self.tolerance else 0.0)
+
     # ---- the Term protocol ----------------------------------------------------------
-    def energy_gradient(self, x: np.ndarray) -> tuple[float, np.ndarray]:
-        """Energy (J) and its gradient (n, 3) at positions x."""
-        active, seg, kind, gap = self._active(x)
+    def energy_gradient(self, x: np.ndarray, history=None, reported: bool = False) -> tuple[float, np.ndarray]:
+        """Energy (J) and its gradient (n, 3) at positions x; ``reported``: the gradient of
+        the multipliers' forces alone (λ ∇g, the committed contact forces; energy 0)."""
+        lam = self._multipliers(history)
+        active, seg, kind, gap = self._active(x, lam)
         grad = np.zeros((len(x), 3))
         if len(active) == 0:
             return 0.0, grad
         g, dg, _ = self._kinematics(x, active, seg[active], kind[active], gap[active])
         ka = self.stiffness * self.areas[active]
         nodes = np.stack([self.slaves[active], self.masters[seg[active]], self.masters[seg[active] + 1]], 1)
-        np.add.at(grad, (nodes.ravel(), slice(0, 2)), ((ka * g)[:, None] * dg).reshape(-1, 2))
-        return float(0.5 * np.sum(ka * g * g)), grad
+        if lam is None:
+            e, r = float(0.5 * np.sum(ka * g * g)), -ka * g
+        elif reported:
+            e, r = 0.0, lam[active]
+        else:
+            r = lam[active] - ka * g
+            e = float(np.sum(r * r / (2.0 * ka)))
+        np.add.at(grad, (nodes.ravel(), slice(0, 2)), ((-r)[:, None] * dg).reshape(-1, 2))
+        return e, grad
 
     def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control=None, history=None) -> None:
         t0 = time.perf_counter()
-        e, grad = self.energy_gradient(x.numpy())
+        e, grad = self.energy_gradient(x.numpy(), history)
         wp.launch(accumulate_kernel, dim=len(f),
                   inputs=[f, wp.array(-grad, dtype=wp.vec3d, device=x.device), energy,
                           wp.array([e], dtype=f64, device=x.device)], device=x.device)
@@ -213,16 +263,17 @@ class SegmentContactTerm(ContactTermBase):
 
     def hessian_blocks(self, x: wp.array, control=None, history=None) -> tuple[np.ndarray, np.ndarray]:
         """One block per slave on (slave, a window of ``WINDOW`` consecutive masters): zero
-        when it does not touch, k A (∇g ∇gᵀ + g ∇²g) on its feature's nodes where it does.
+        when it does not touch, k A (∇g ∇gᵀ + g ∇²g) on its feature's nodes where it does
+        (augmented: k A ∇g ∇gᵀ − r ∇²g, r = λ − k A g).
         The windows start around each slave's partner by polar angle and move only when
         the touching segment leaves them, so the sparsity pattern (and the solver's
         symbolic analysis) stays the same from one iteration to the next."""
         t0 = time.perf_counter()
         xn = x.numpy()
-        seg, gap, kind = self.pairs(xn)
+        lam = self._multipliers(history)
+        active, seg, kind, gap = self._active(xn, lam)
         if self._start is None:
             self._start = np.clip(self._nearest_by_angle(xn) - 1, 0, len(self.masters) - WINDOW)
-        active = np.flatnonzero((seg >= 0) & (gap < 0.0))
         moved = active[(seg[active] < self._start[active]) | (seg[active] + 1 > self._start[active] + WINDOW - 1)]
         if len(moved):
             self._start = self._start.copy()
@@ -233,7 +284,11 @@ class SegmentContactTerm(ContactTermBase):
         if len(active):
             g, dg, hg = self._kinematics(xn, active, seg[active], kind[active], gap[active])
             ka = self.stiffness * self.areas[active]
-            h2 = ka[:, None, None] * (np.einsum("ei,ej->eij", dg, dg) + g[:, None, None] * hg)
+            if lam is None:
+                h2 = ka[:, None, None] * (np.einsum("ei,ej->eij", dg, dg) + g[:, None, None] * hg)
+            else:
+                r = lam[active] - ka * g
+                h2 = ka[:, None, None] * np.einsum("ei,ej->eij", dg, dg) - r[:, None, None] * hg
             local = 1 + seg[active] - self._start[active]                 # window slot of segment start a
             slots = np.stack([np.zeros_like(local), local, local + 1], 1)  # (slave, a, b)
             idx = (3 * slots[:, :, None] + np.arange(2)).reshape(len(active), 6)
@@ -249,5 +304,6 @@ class SegmentContactTerm(ContactTermBase):
 
     def nodal_forces(self, x: np.ndarray, control: Control | None = None, history=None) -> np.ndarray:
         """Contact forces (k, 3) N on :attr:`force_nodes` (the slaves, then the masters);
-        ``control`` and ``history`` are ignored."""
-        return -self.energy_gradient(x)[1][self.force_nodes]
+        under augmented enforcement those of ``history``'s multipliers (the committed
+        contact forces); ``control`` is ignored."""
+        return -self.energy_gradient(x, history, reported=True)[1][self.force_nodes]

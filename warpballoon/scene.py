@@ -218,6 +218,35 @@ def check_material(p: dict, parameters: list[Param]) -> None:
                        f"unstable at finite stretch)")
 
 
+CONTACT_PARAMETERS = [
+    Param("contact", "penalty", "-", "normal contact enforcement: penalty, or augmented (exact: nodal multipliers "
+          "updated until every node in contact lies within contact_tolerance of the surface)"),
+    Param("contact_tolerance", 1e-3, "-", "augmented contact: the largest gap or penetration of a node in contact, "
+          "as a fraction of the element size"),
+]
+
+
+def check_contact(p: dict, parameters: list[Param]) -> None:
+    """A known ``contact`` enforcement and, for the augmented one, a ``contact_tolerance``
+    in (0, 1) (a fraction of the element size); a tolerance the penalty would ignore is
+    refused.  :func:`check_parameters` runs it for every scene with these parameters."""
+    from .contact import ENFORCEMENTS
+
+    one_of(p, "contact", ENFORCEMENTS)
+    if not 0.0 < p["contact_tolerance"] < 1.0:
+        raise BadInput(f"contact_tolerance is a fraction of the element size, in (0, 1); got {p['contact_tolerance']}")
+    if p["contact"] == "penalty":
+        ignored(p, parameters, ["contact_tolerance"], "contact=penalty", "contact=augmented")
+
+
+def contact_enforcement(p: dict, element_size: float) -> dict:
+    """The ``enforcement`` and ``tolerance`` (m) keywords of a contact term for the scene
+    parameters ``contact`` and ``contact_tolerance`` (:data:`CONTACT_PARAMETERS`) on a mesh
+    of ``element_size`` (m)."""
+    augmented = p["contact"] == "augmented"
+    return {"enforcement": p["contact"], "tolerance": p["contact_tolerance"] * element_size if augmented else None}
+
+
 # lengths outside this range overflow a volume (R³) or drown in round-off next to the others
 LENGTH_RANGE = (1e-9, 1e3)
 MAX_TOL = 1e-3  # a looser residual tolerance leaves steps far from equilibrium (tol=1e6 ran 48× off)
@@ -312,6 +341,8 @@ def check_parameters(scene, sets, allow_large: bool = False) -> tuple[dict, dict
     """Every check that needs no folder: returns (parameters, size estimate)."""
     params = resolve(scene.PARAMETERS, sets)
     common_checks(params)
+    if "contact" in params:
+        check_contact(params, scene.PARAMETERS)
     try:
         scene.check(params)
     except BadInput:

@@ -12,7 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import observables as obs
-from .model import Model, State
+from .model import Control, Model, State
+
+NEAR_CONTACT_GAPS = (1e-8, 1e-7, 1e-6)  # m: the near_contact_fraction_* columns (10 nm, 100 nm, 1 µm)
 
 
 def nodal_gaps(model: Model, contact, x: np.ndarray) -> np.ndarray:
@@ -26,20 +28,58 @@ def nodal_gaps(model: Model, contact, x: np.ndarray) -> np.ndarray:
     return gap
 
 
-def contact_measures(model: Model, state: State, ring: np.ndarray, nodal_gap: np.ndarray, n_copies: float) -> dict:
+def nodal_contact(model: Model, contact, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(gap, level, pressure) per node of the Model at ``state``: the gap (m) of
+    :func:`nodal_gaps`; a level positive exactly where a node is in contact — minus the gap
+    under a penalty, under augmented enforcement the balloon's
+    :func:`~warpballoon.observables.contact_level` of its contact pressure (the edge where
+    the multipliers' traction halves); the contact pressure (Pa), a contact node's normal
+    contact force over its current area (0 elsewhere)."""
+    gap = nodal_gaps(model, contact, state.x)
+    balloon, nodes = model.body(), contact.contact_nodes
+    forces = contact.nodal_forces(state.x, Control(pressure=state.pressure, load=state.load),
+                                  state.history.get(contact.name))[:len(nodes)]
+    normal = np.sum(forces * contact.gaps(state.x, state.load)[1], axis=1)
+    pressure = np.zeros(model.n_nodes)
+    pressure[nodes] = obs.nodal_traction(balloon.mesh, state.x[balloon.nodes], nodes, normal)[nodes]
+    level = -gap
+    if contact.augmented:
+        level[balloon.nodes] = obs.contact_level(balloon.mesh, pressure[balloon.nodes])
+    return gap, level, pressure
+
+
+def near_contact_fraction(x: np.ndarray, ring: np.ndarray, nodal_gap: np.ndarray, within: float) -> float:
+    """The fraction of the cross-section polyline ``ring`` (node numbers, in order) that lies
+    within a gap ``within`` (m) of the lumen, the gap interpolated linearly along each chord."""
+    p = x[ring][:, :2]
+    chord = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    f = within - np.minimum(nodal_gap[ring], 1.0)
+    a, b = f[:-1], f[1:]
+    crossing = (a > 0) != (b > 0)
+    split = np.divide(np.maximum(a, b), np.abs(a - b), out=np.zeros_like(a), where=crossing)
+    part = np.where((a > 0) & (b > 0), 1.0, split)
+    return float(np.sum(part * chord) / np.sum(chord))
+
+
+def contact_measures(model: Model, state: State, ring: np.ndarray, nodal_gap: np.ndarray, n_copies: float,
+                     level: np.ndarray | None = None) -> dict:
     """CCF (eq. 12) and BAF (eq. 13) and the quantities they are made of, for the whole
     circumference (``n_copies`` modelled segments); the balloon is the model's first body,
-    ``ring`` the nodes of its mid cross-section.
+    ``ring`` the nodes of its mid cross-section, ``nodal_gap`` the gaps (m) and ``level``
+    the contact level of :func:`nodal_contact` (default minus the gap).
 
-    The contact area is the sub-triangle area where the gap is negative; BAF is the
+    The contact area is the sub-triangle area where the level is positive; BAF is the
     cross-section's perimeter over that of the circle through the innermost contact
-    point, both as polylines of the same number of chords (None before contact)."""
+    point, both as polylines of the same number of chords (None before contact).  The
+    near-contact fractions are those of the circumference within 10 nm, 100 nm and 1 µm
+    of the lumen (:func:`near_contact_fraction`)."""
     x = state.x
+    level = -nodal_gap if level is None else level
     balloon = model.body()
     balloon_area = n_copies * obs.membrane_area(model, state)
-    contact_area = n_copies * obs.level_set_area(x, balloon.mesh.triangles, -nodal_gap[balloon.nodes])
+    contact_area = n_copies * obs.level_set_area(x, balloon.mesh.triangles, level[balloon.nodes])
     perimeter = n_copies * obs.cross_section_perimeter(x, ring)
-    touching = ring[nodal_gap[ring] < 0.0]
+    touching = ring[level[ring] > 0.0]
     r_min = float(np.linalg.norm(x[touching, :2], axis=1).min()) if len(touching) else None
     ideal = obs.ideal_perimeter(r_min, int(round(n_copies)) * (len(ring) - 1)) if r_min else None
     return {"pressure_Pa": state.pressure, "ccf": obs.conformal_contact_factor(contact_area, balloon_area),
@@ -47,7 +87,9 @@ def contact_measures(model: Model, state: State, ring: np.ndarray, nodal_gap: np
             "balloon_area_m2": balloon_area, "perimeter_m": perimeter,
             "ideal_perimeter_m": ideal, "min_contact_radius_m": r_min,
             "max_principal_strain": obs.max_principal_strain(model, state),
-            "max_penetration_m": float(max(0.0, -nodal_gap.min()))}
+            "max_penetration_m": float(max(0.0, -nodal_gap.min())),
+            **{f"near_contact_fraction_{round(d * 1e9)}nm": near_contact_fraction(x, ring, nodal_gap, d)
+               for d in NEAR_CONTACT_GAPS}}
 
 
 def maxima(rows: list[dict], free_rows: list[dict]) -> dict:
@@ -139,13 +181,18 @@ class StrainSensors:
         p = x[self.ring][:, :2]
         return np.linalg.norm(np.diff(p, axis=0), axis=1)
 
-    def read(self, x: np.ndarray, touching: np.ndarray) -> dict:
+    def read(self, x: np.ndarray, touching: np.ndarray, pressure: np.ndarray | None = None) -> dict:
+        """Each sensor's strain and whether it touches (``touching``, per node of the
+        Model); with nodal contact ``pressure`` (Pa) also its mean contact pressure."""
         chords = self._chords(x)
         row = {"perimeter_strain": chords.sum() / self.perimeter0 - 1.0}
         touch = touching[self.ring]
         for a, seg in self.segments.items():
             row[f"sensor_{a:g}deg_strain"] = chords[seg].sum() / self.length0[seg].sum() - 1.0
             row[f"sensor_{a:g}deg_contact"] = int(touch[seg].any() or touch[seg + 1].any())
+            if pressure is not None:
+                nodes = self.ring[np.union1d(seg, seg + 1)]
+                row[f"sensor_{a:g}deg_contact_pressure_Pa"] = float(pressure[nodes].mean())
         return row
 
     def read_columns(self, columns: tuple, x: np.ndarray, touching: np.ndarray) -> tuple:

@@ -91,17 +91,20 @@ def lumen_radii(tm: TissueMesh, x_tissue: np.ndarray) -> np.ndarray:
 
 def balloon_in_vessel(radius: float, thickness: float, material: Material, length: float, n_theta: int,
                       tm: TissueMesh, wall: UrethraWall, stiffness: float,
-                      bulk_modulus: float = 50e6, threads: int = 1) -> tuple[Model, SegmentContactTerm]:
+                      bulk_modulus: float = 50e6, threads: int = 1, enforcement: str = "penalty",
+                      tolerance: float | None = None) -> tuple[Model, SegmentContactTerm]:
     """The balloon sector (mid-surface radius ``radius``, one element of ``length`` long,
     plane strain) inside the tissue, frictionless node-to-segment contact of stiffness
-    ``stiffness`` (Pa/m) between the balloon's nodes and the lumen.  Returns the Model
+    ``stiffness`` (Pa/m) between the balloon's nodes and the lumen, enforced by a penalty or
+    exactly to ``tolerance`` m (:class:`~warpballoon.node_segment.SegmentContactTerm`).  Returns the Model
     (balloon nodes first) and the contact term; :func:`start` poses its first State."""
     bm = tube_mesh(radius, length, n_theta, 1, tm.angle)
     nb = bm.n_nodes
     membrane = MembraneTerm(bm, material, thickness, threads=threads)
     tissue = TissueTerm(tm, wall, wall.axial_stretch, length, bulk_modulus, first_node=nb)
     cutoff = wall.dense_thickness
-    contact = SegmentContactTerm(np.arange(nb), bm.nodal_areas(), tm.lumen + nb, stiffness, cutoff)
+    contact = SegmentContactTerm(np.arange(nb), bm.nodal_areas(), tm.lumen + nb, stiffness, cutoff,
+                                 enforcement=enforcement, tolerance=tolerance)
     bc = BoundaryConditions(nb + tm.mesh.n_nodes)
     tube_conditions(bm, bc)
     tissue_conditions(tm, bc, first=nb)

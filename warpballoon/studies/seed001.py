@@ -25,7 +25,7 @@ from ..model import Model
 from ..papers import cite
 from ..plots import plot_curves, plot_panels, render_cross_sections
 from ..reference import cylinder_hoop_stretch, cylinder_pressure
-from ..sensing import StrainSensors, contact_measures, lumped_estimates, nodal_gaps, tissue_measures
+from ..sensing import StrainSensors, contact_measures, lumped_estimates, nodal_contact, nodal_gaps, tissue_measures
 from ..sensitivity import Perturbation, path_sensitivities
 from ..solvers.loadstep import StepFailed, continuation
 from .plan import Claim, Sweep
@@ -133,17 +133,17 @@ class LumenSteps:
 
     def __call__(self, k: int, s) -> None:
         model = self.model
-        gap = nodal_gaps(model, self.contact, s.x)
+        gap, level, pressure = nodal_contact(model, self.contact, s)
         xt = s.x[model.body("tissue").nodes] if self.continuum else None
         tissue = model.term("tissue").stresses(xt) if self.continuum else None
         extra = tissue_measures(model, s.x, self.x_pre, self.n_copies, tissue) if self.continuum else {}
-        row = {"step": k, **contact_measures(model, s, self.ring, gap, self.n_copies), **extra,
+        row = {"step": k, **contact_measures(model, s, self.ring, gap, self.n_copies, level), **extra,
                "allowed_penetration_m": self.allowed, "iterations": s.iterations,
                "fire_fallbacks": s.extra.get("fire_fallbacks", 0),
                "predictor_discarded": s.extra.get("predictor_discarded", 0)}
-        reading = self.sensors.read(s.x, gap < 0.0)
+        reading = self.sensors.read(s.x, level > 0.0, pressure)
         self.sensor_csv.write({"step": k, "pressure_Pa": s.pressure, **reading})
-        self.rec.write(row, s)
+        self.rec.write(row, s, {"contact_pressure_Pa": pressure[model.body().nodes]})
         self.rows.append({**row, **reading})
         if self.tissue_vtu is not None:
             self.tissue_vtu.write(float(k), xt, {"displacement_from_prestretch_m": xt - self.x_pre},
