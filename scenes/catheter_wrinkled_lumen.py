@@ -50,7 +50,7 @@ NAME = "catheter_wrinkled_lumen"
 DESCRIPTION = "PDMS balloon catheter inflated 0-15 kPa in a wrinkled lumen: CCF, BAF (seed 001)"
 MAX_AXIAL_STRETCH, MAX_FINE_STEPS = 3.0, 1e5  # the tissue parameters were fitted near λz = 1.3
 CONTINUUM_ONLY = ("axial_stretch", "dense_thickness", "outer_radius", "tissue_dense_elements", "tissue_loose_elements",
-                  "bulk_modulus")
+                  "bulk_modulus", "lumen_curve")
 PARAMETERS = [
     Param("mean_radius", 1.111e-3, "m", "mean inner lumen radius meanR"),
     Param("aspect", 0.1e-3, "m", "wrinkle amplitude aspectR (not given in the paper)"),
@@ -77,6 +77,7 @@ PARAMETERS = [
     Param("tissue_dense_elements", 4, "-", "continuum tissue: elements across the dense layer"),
     Param("tissue_loose_elements", 12, "-", "continuum tissue: elements across the loose layer (graded)"),
     Param("bulk_modulus", 50e6, "Pa", "continuum tissue: mean-dilatation penalty κ (J − 1 ≈ −p/κ)"),
+    Param("lumen_curve", "polyline", "-", "continuum tissue: the lumen the balloon touches, polyline or spline (C¹)"),
     Param("wall_law", "tube", "-", "compliant wall law: tube (thick HGO bilayer, eq. 41) or ring (dense ring)"),
     Param("render_at", (100.0, 300.0, 500.0, 700.0), "Pa", "pressures of the cross-section renders"),
     Param("sensor_angles", (0.0, 7.5, 15.0, 22.5, 30.0, 37.5, 45.0, 52.5, 60.0, 67.5, 75.0, 82.5, 90.0), "deg",
@@ -113,6 +114,8 @@ def check(p: dict) -> None:
     if tissue == "continuum":
         _require(0 < p["axial_stretch"] <= MAX_AXIAL_STRETCH, f"axial_stretch must be positive and at most "
                  f"{MAX_AXIAL_STRETCH:g} (the tissue parameters were fitted near 1.3), got {p['axial_stretch']}")
+        _require(p["lumen_curve"] in ("polyline", "spline"), f"lumen_curve must be polyline or spline, "
+                 f"got {p['lumen_curve']!r}")
         _require(p["dense_thickness"] > 0 and p["bulk_modulus"] > 0,
                  "dense_thickness and bulk_modulus must be positive")
         edge = p["mean_radius"] + p["aspect"] + p["dense_thickness"]
@@ -197,7 +200,7 @@ def build(p: dict):
         allowed = p["penetration"] * size
         model, contact = vessel.balloon_in_vessel(r0, p["thickness"], mat, length, n_s, tissue.mesh, tissue.wall,
                                                   p["max_pressure"] / allowed, p["bulk_modulus"],
-                                                  **contact_enforcement(p, size))
+                                                  curve=p["lumen_curve"], **contact_enforcement(p, size))
         return mat, free, model, contact, tissue.mesh, allowed
     # with aspect 0 the count only sets the sector (a quarter below 2): the collider needs one
     lumen = WrinkledLumen(p["mean_radius"], p["aspect"], max(p["wrinkles"], 2),

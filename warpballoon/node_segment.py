@@ -16,6 +16,19 @@ deformed boundary at every Newton iteration); a slave farther than ``cutoff`` fr
 polyline is not in contact.  The first and last segments are extended past the symmetry
 planes that bound the polyline.
 
+With ``curve="spline"`` the master is not the polyline but the C¹ quadratic B-spline with
+the lumen nodes as control points, mirrored across the symmetry planes at its ends
+(``symmetry_angles``): span i runs between the midpoints of the segments beside node i,
+
+    c(ξ) = ½(1−ξ)² X₍ᵢ₋₁₎ + (½ + ξ − ξ²) Xᵢ + ½ξ² X₍ᵢ₊₁₎,   0 ≤ ξ ≤ 1,
+
+and the gap is the signed distance to its closest point, g = (s − c)·n, with (s − c)·c' = 0.
+Its normal turns continuously, so a slave has no vertex to chatter on and the exact
+enforcement can drive g to zero (at a polyline vertex the gap's Hessian grows as
+force/|g|).  The derivatives follow from g(y) = G(y, ξ*(y)) with G_ξ = 0 there:
+∇g = G_y, ∇²g = G_yy + G_yξ ξ_yᵀ + ξ_y G_ξyᵀ + G_ξξ ξ_y ξ_yᵀ, ξ_y = −F_ξy/F_ξξ for the
+projection condition F_ξ = −(s − c)·c' = 0.
+
 With ``enforcement="augmented"`` each slave carries a multiplier λ ≥ 0 (N) in the history
 and the energy is ⟨λ − k A_s g⟩₊² / (2 k A_s), whose force r = ⟨λ − k A_s g⟩₊ acts along
 ∇g; each commit sets λ ← r (Uzawa) until no multiplier moves by more than k A_s times
@@ -37,6 +50,23 @@ from .model import Control, ContactTermBase
 f64 = wp.float64
 _E = np.array([[0.0, 1.0], [-1.0, 0.0]])   # ∂²(u × v)/∂u∂v
 WINDOW = 4  # masters per slave in the Hessian's fixed pattern
+CURVES = ("polyline", "spline")
+_E2 = np.array([[0.0, 1.0], [-1.0, 0.0]])  # a × b = aᵀ E b
+
+
+def _spline_shapes(xi: np.ndarray):
+    """The quadratic B-spline span's shape functions and their first and second
+    derivatives at ξ, (m, 3) each."""
+    n = np.stack([0.5 * (1.0 - xi) ** 2, 0.5 + xi - xi ** 2, 0.5 * xi ** 2], -1)
+    d1 = np.stack([xi - 1.0, 1.0 - 2.0 * xi, xi], -1)
+    d2 = np.broadcast_to(np.array([1.0, -2.0, 1.0]), n.shape)
+    return n, d1, d2
+
+
+def _reflection(angle: float) -> np.ndarray:
+    """The mirror across the line through the origin at polar ``angle`` (rad), 2×2."""
+    c, s = np.cos(2.0 * angle), np.sin(2.0 * angle)
+    return np.array([[c, s], [s, -c]])
 
 
 @dataclass(frozen=True)
@@ -51,6 +81,9 @@ class SegmentContactTerm(ContactTermBase):
     against the ordered polyline ``masters`` (global node numbers), stiffness ``stiffness``
     (Pa/m).  The free side is on the left of the polyline's direction.
 
+    ``curve`` is ``"polyline"`` or ``"spline"`` (module docstring), the spline mirrored
+    across the radial planes at ``symmetry_angles`` (rad: the first master's, the last's).
+
     The contact protocol's load parameter does not move anything here (both bodies are
     solved for); ``load`` is accepted and ignored, as is ``control``.  ``enforcement``
     and ``tolerance`` (m) as for :class:`warpballoon.contact.ContactTerm`; the history is
@@ -59,8 +92,16 @@ class SegmentContactTerm(ContactTermBase):
     name = "two_body_contact"
 
     def __init__(self, slaves, areas, masters, stiffness: float, cutoff: float, name: str = "two_body_contact",
-                 enforcement: str = "penalty", tolerance: float | None = None):
+                 enforcement: str = "penalty", tolerance: float | None = None, curve: str = "polyline",
+                 symmetry_angles: tuple[float, float] | None = None):
         self.augmented, self.tolerance = check_enforcement(enforcement, tolerance)
+        if curve not in CURVES:
+            raise ValueError(f"the master curve must be one of {CURVES}, got {curve!r}")
+        if curve == "spline" and (symmetry_angles is None or len(symmetry_angles) != 2):
+            raise ValueError("a spline master needs the polar angles (rad) of the symmetry planes at its two ends")
+        self.curve = curve
+        self.mirrors = None if curve == "polyline" else (_reflection(symmetry_angles[0]),
+                                                           _reflection(symmetry_angles[1]))
         if not stiffness > 0 or not cutoff > 0:
             raise ValueError("contact stiffness and cutoff must be positive")
         self.slaves, self.masters = np.asarray(slaves, int), np.asarray(masters, int)
@@ -73,11 +114,16 @@ class SegmentContactTerm(ContactTermBase):
 
     # ---- detection ----------------------------------------------------------------
     def pairs(self, x: np.ndarray):
-        """Closest feature of the polyline for every slave: (segment index, gap g (m), kind)
-        with kind 0 for the segment's interior, 1 for its start vertex a, 2 for its end b
-        (−1, +inf, 0 where nothing lies within the cutoff).  The gap is the signed
-        distance: its sign at a vertex is that of the vertex's pseudo-normal (the mean of
-        its segments' normals)."""
+        """Closest feature of the master for every slave: (feature index, gap g (m), kind),
+        (−1, +inf, 0 where nothing lies within the cutoff of the polyline).  Polyline: the
+        segment, kind 0 for its interior, 1 for its start vertex a, 2 for its end b; the
+        gap is the signed distance, its sign at a vertex that of the vertex's
+        pseudo-normal (the mean of its segments' normals).  Spline: the span (its middle
+        control point), kind 0."""
+        return self._detect(x)[:3]
+
+    def _detect(self, x: np.ndarray):
+        """:meth:`pairs` and, for the spline, each slave's ξ on its span (None otherwise)."""
         s = x[self.slaves][:, :2]
         pts = x[self.masters][:, :2]
         a, b = pts[:-1], pts[1:]
@@ -109,7 +155,101 @@ class SegmentContactTerm(ContactTermBase):
         gap = np.where(kind == 0, np.sign(side), np.sign(side_v)) * dmin
         none = ~np.isfinite(dmin)
         seg[none], gap[none], kind[none] = -1, np.inf, 0
-        return seg, gap, kind
+        if self.curve == "polyline":
+            return seg, gap, kind, None
+        near = np.flatnonzero(~none)
+        span, xi = np.full(len(s), -1), np.full(len(s), np.nan)
+        if len(near):
+            lin = xs[near]
+            span[near] = np.where(lin < 0.5, seg[near], seg[near] + 1)
+            xi[near] = np.where(lin < 0.5, lin + 0.5, lin - 0.5)
+            span[near], xi[near] = self._project(s[near], pts, span[near], xi[near])
+            gap[near] = self._spline_kinematics(x, near, span[near], xi[near], order=0)[0]
+        return span, gap, np.zeros_like(kind), xi
+
+    # ---- the spline master ----------------------------------------------------------
+    def _controls(self, pts: np.ndarray, span: np.ndarray) -> np.ndarray:
+        """The control points (m, 3, 2) of the spans ``span`` of the master through the
+        (in-plane) positions ``pts``, the mirrored neighbour standing in beyond each end."""
+        m = len(pts)
+        c = np.stack([pts[np.clip(span - 1, 0, m - 1)], pts[span], pts[np.clip(span + 1, 0, m - 1)]], 1)
+        first, last = span == 0, span == m - 1
+        c[first, 0] = pts[1] @ self.mirrors[0].T
+        c[last, 2] = pts[m - 2] @ self.mirrors[1].T
+        return c
+
+    def _project(self, s: np.ndarray, pts: np.ndarray, span: np.ndarray, xi: np.ndarray, iterations: int = 30):
+        """The closest points of the slaves at ``s`` on the spline: Newton on
+        F_ξ = −(s − c)·c' = 0 from (``span``, ``xi``), moving to the neighbouring span
+        when ξ leaves [0, 1].  F_ξξ has a floor of a tenth of |c'|² (far from the curve, on
+        its concave side, Newton would climb to the farthest point)."""
+        span, xi = span.copy(), xi.copy()
+        last = len(pts) - 1
+        for _ in range(iterations):
+            c = self._controls(pts, span)
+            n, d1, d2 = _spline_shapes(xi)
+            u = s - np.einsum("mj,mjk->mk", n, c)
+            cx, cxx = np.einsum("mj,mjk->mk", d1, c), np.einsum("mj,mjk->mk", d2, c)
+            length2 = np.sum(cx * cx, 1)
+            step = np.sum(u * cx, 1) / np.maximum(length2 - np.sum(u * cxx, 1), 0.1 * length2)
+            xi = xi + step
+            up, down = (xi > 1.0) & (span < last), (xi < 0.0) & (span > 0)
+            span[up], xi[up] = span[up] + 1, xi[up] - 1.0
+            span[down], xi[down] = span[down] - 1, xi[down] + 1.0
+            if np.abs(step).max(initial=0.0) < 1e-13 and not (up.any() or down.any()):
+                break
+        return span, xi
+
+    def _spline_kinematics(self, x: np.ndarray, active: np.ndarray, span: np.ndarray, xi: np.ndarray,
+                           order: int = 2):
+        """g, ∇g (m, 8) and ∇²g (m, 8, 8) over (s, X₍ᵢ₋₁₎, Xᵢ, X₍ᵢ₊₁₎) in the plane and the
+        stencil's global nodes (m, 4), for the slaves ``active`` on ``span`` at ``xi``
+        (closest points); ``order`` 0 or 1 stops after g or ∇g.  A mirrored end control
+        point is its mirror image's node, its derivatives mapped by the mirror."""
+        m = len(active)
+        pts = x[self.masters][:, :2]
+        c = self._controls(pts, span)
+        n, d1, d2 = _spline_shapes(xi)
+        a_u = np.concatenate([np.ones((m, 1)), -n], 1)          # u = s − c = Σ a_u P
+        a_t = np.concatenate([np.zeros((m, 1)), d1], 1)         # c' = Σ a_t P
+        a_tt = np.concatenate([np.zeros((m, 1)), d2], 1)        # c'' = Σ a_tt P
+        pts4 = np.concatenate([x[self.slaves[active]][:, None, :2], c], 1)
+        u, cx, cxx = (np.einsum("mj,mjk->mk", a, pts4) for a in (a_u, a_t, a_tt))
+        length = np.linalg.norm(cx, axis=1)
+        t = cx / length[:, None]
+        normal = np.stack([-t[:, 1], t[:, 0]], 1)
+        g = np.sum(u * normal, 1)
+        last = len(self.masters) - 1
+        nodes = np.stack([self.slaves[active], self.masters[np.where(span == 0, 1, span - 1)], self.masters[span],
+                          self.masters[np.where(span == last, last - 1, span + 1)]], 1)
+        if order == 0:
+            return g, None, None, nodes
+        blk = lambda a, v: (a[:, :, None] * v[:, None, :]).reshape(m, 8)  # noqa: E731
+        outer = lambda a, b: np.einsum("mi,mj->mij", a, b)  # noqa: E731
+        cross = cx[:, 0] * u[:, 1] - cx[:, 1] * u[:, 0]                  # N = c' × u, g = N/|c'|
+        d_cross = blk(a_t, np.stack([u[:, 1], -u[:, 0]], 1)) + blk(a_u, np.stack([-cx[:, 1], cx[:, 0]], 1))
+        d_length = blk(a_t, t)
+        dg = d_cross / length[:, None] - (cross / length**2)[:, None] * d_length
+        jac = np.tile(np.eye(8), (m, 1, 1))                               # mirrored control points
+        for sel, col, mirror in ((span == 0, 2, self.mirrors[0]), (span == last, 6, self.mirrors[1])):
+            jac[sel, col:col + 2, col:col + 2] = mirror
+        if order == 1:
+            return g, np.einsum("mij,mi->mj", jac, dg), None, nodes
+        kron = lambda a, b, mat: np.einsum("mi,mj,kl->mikjl", a, b, mat).reshape(m, 8, 8)  # noqa: E731
+        proj = np.eye(2)[None] - outer(t, t)
+        hh_cross = kron(a_t, a_u, _E2) + kron(a_u, a_t, _E2.T)
+        hh_length = np.einsum("mi,mj,mkl->mikjl", a_t, a_t, proj / length[:, None, None]).reshape(m, 8, 8)
+        g_yy = (hh_cross / length[:, None, None] - (outer(d_cross, d_length) + outer(d_length, d_cross))
+                / (length**2)[:, None, None] - (cross / length**2)[:, None, None] * hh_length
+                + (2.0 * cross / length**3)[:, None, None] * outer(d_length, d_length))
+        pc = np.einsum("mij,mj->mi", proj, cxx)
+        n_xi = np.stack([-pc[:, 1], pc[:, 0]], 1) / length[:, None]       # ∂n/∂ξ
+        g_yxi = blk(a_u, n_xi) - (g / length**2)[:, None] * blk(a_t, pc)
+        g_xixi = np.sum(normal * cxx, 1) - g * np.sum(n_xi * n_xi, 1)
+        f_xixi = length**2 - np.sum(u * cxx, 1)
+        xi_y = (blk(a_t, u) + blk(a_u, cx)) / f_xixi[:, None]
+        hg = g_yy + outer(g_yxi, xi_y) + outer(xi_y, g_yxi) + g_xixi[:, None, None] * outer(xi_y, xi_y)
+        return (g, np.einsum("mij,mi->mj", jac, dg), np.einsum("mki,mkl,mlj->mij", jac, hg, jac), nodes)
 
     # ---- the contact protocol (warpballoon.model.ContactTermBase) -----------------------
     @property
@@ -127,10 +267,12 @@ class SegmentContactTerm(ContactTermBase):
         is ∂g/∂s in the plane (z = 0), the segment's left normal for a segment's interior
         and the direction from the vertex for a vertex (its pseudo-normal's side); +inf and
         zero where nothing lies within the cutoff.  ``load`` is ignored."""
-        seg, gap, kind = self.pairs(x)
+        seg, gap, kind, xi = self._detect(x)
         normal = np.zeros((len(seg), 3))
         near = np.flatnonzero(seg >= 0)
-        if len(near):
+        if len(near) and self.curve == "spline":
+            normal[near, :2] = self._spline_kinematics(x, near, seg[near], xi[near], order=1)[1][:, :2]
+        elif len(near):
             sg, kd = seg[near], kind[near]
             s = x[self.slaves[near]][:, :2]
             pts = x[self.masters][:, :2]
@@ -147,8 +289,14 @@ class SegmentContactTerm(ContactTermBase):
         """(slave nodes, their signed gaps (m)) at positions x; ``load`` is ignored."""
         return self.slaves, self.pairs(x)[1]
 
-    def _kinematics(self, x: np.ndarray, active: np.ndarray, seg: np.ndarray, kind: np.ndarray, gap: np.ndarray):
-        """g, ∇g (m, 6) and ∇²g (m, 6, 6) over (s, a, b) in the plane for the active slaves."""
+    def _kinematics(self, x: np.ndarray, active: np.ndarray, detected, order: int = 2):
+        """g, ∇g (m, 2k), ∇²g (m, 2k, 2k) in the plane and the stencil's global nodes (m, k)
+        for the slaves ``active``, from :meth:`_detect`'s ``detected``: (s, a, b) of the
+        polyline, (s, X₍ᵢ₋₁₎, Xᵢ, X₍ᵢ₊₁₎) of the spline; ``order`` 1 leaves out ∇²g."""
+        seg, gap, kind, xi = (v[active] if v is not None else None for v in detected)
+        if self.curve == "spline":
+            return self._spline_kinematics(x, active, seg, xi, order)
+        nodes = np.stack([self.slaves[active], self.masters[seg], self.masters[seg + 1]], 1)
         g, dg, hg = self._segment_kinematics(x, active, seg)
         vert = np.flatnonzero(kind > 0)
         if len(vert):
@@ -172,7 +320,7 @@ class SegmentContactTerm(ContactTermBase):
                 hg[k, c:c + 2, c:c + 2] = ms
                 hg[k, 0:2, c:c + 2] = -ms
                 hg[k, c:c + 2, 0:2] = -ms
-        return g, dg, hg
+        return g, dg, hg, nodes
 
     def _segment_kinematics(self, x: np.ndarray, active: np.ndarray, seg: np.ndarray):
         s = x[self.slaves[active]][:, :2]
@@ -207,13 +355,14 @@ class SegmentContactTerm(ContactTermBase):
 
     def _active(self, x: np.ndarray, lam: np.ndarray | None = None):
         """The slaves that carry a force at x (a negative gap, or under augmented
-        enforcement λ − k A g > 0), with :meth:`pairs`."""
-        seg, gap, kind = self.pairs(x)
+        enforcement λ − k A g > 0), with :meth:`_detect`'s result."""
+        detected = self._detect(x)
+        seg, gap = detected[:2]
         if lam is None:
             active = np.flatnonzero((seg >= 0) & (gap < 0.0))
         else:
             active = np.flatnonzero((seg >= 0) & (lam - self.stiffness * self.areas * gap > 0.0))
-        return active, seg, kind, gap
+        return active, detected
 
     def initial_history(self, x: np.ndarray, control) -> SegmentHistory:
         return SegmentHistory(np.zeros(len(self.slaves)))
@@ -225,7 +374,7 @@ class SegmentContactTerm(ContactTermBase):
         if not self.augmented:
             return history, 0.0
         lam = self._multipliers(history)
-        seg, gap, _ = self.pairs(x)
+        seg, gap = self._detect(x)[:2]
         ka = self.stiffness * self.areas
         force = np.where(seg >= 0, np.maximum(lam - ka * gap, 0.0), 0.0)
         violation = float(np.max(np.abs(force - lam) / ka, initial=0.0))
@@ -236,13 +385,12 @@ class SegmentContactTerm(ContactTermBase):
         """Energy (J) and its gradient (n, 3) at positions x; ``reported``: the gradient of
         the multipliers' forces alone (λ ∇g, the committed contact forces; energy 0)."""
         lam = self._multipliers(history)
-        active, seg, kind, gap = self._active(x, lam)
+        active, detected = self._active(x, lam)
         grad = np.zeros((len(x), 3))
         if len(active) == 0:
             return 0.0, grad
-        g, dg, _ = self._kinematics(x, active, seg[active], kind[active], gap[active])
+        g, dg, _, nodes = self._kinematics(x, active, detected, order=1)
         ka = self.stiffness * self.areas[active]
-        nodes = np.stack([self.slaves[active], self.masters[seg[active]], self.masters[seg[active] + 1]], 1)
         if lam is None:
             e, r = float(0.5 * np.sum(ka * g * g)), -ka * g
         elif reported:
@@ -271,28 +419,36 @@ class SegmentContactTerm(ContactTermBase):
         t0 = time.perf_counter()
         xn = x.numpy()
         lam = self._multipliers(history)
-        active, seg, kind, gap = self._active(xn, lam)
+        active, detected = self._active(xn, lam)
+        seg = detected[0]
         if self._start is None:
             self._start = np.clip(self._nearest_by_angle(xn) - 1, 0, len(self.masters) - WINDOW)
-        moved = active[(seg[active] < self._start[active]) | (seg[active] + 1 > self._start[active] + WINDOW - 1)]
+        # the masters each active slave's stencil reaches: (a, b), or the span's (i − 1 … i + 1)
+        lo, hi = (seg, seg + 1) if self.curve == "polyline" else \
+            (np.maximum(seg - 1, 0), np.minimum(seg + 1, len(self.masters) - 1))
+        moved = active[(lo[active] < self._start[active]) | (hi[active] > self._start[active] + WINDOW - 1)]
         if len(moved):
             self._start = self._start.copy()
-            self._start[moved] = np.clip(seg[moved] - 1, 0, len(self.masters) - WINDOW)
+            self._start[moved] = np.clip(lo[moved] - (self.curve == "polyline"), 0, len(self.masters) - WINDOW)
         nodes = np.concatenate([self.slaves[:, None], self.masters[self._start[:, None] + np.arange(WINDOW)]], 1)
         size = 3 * (WINDOW + 1)
         blocks = np.zeros((len(self.slaves), size, size))
         if len(active):
-            g, dg, hg = self._kinematics(xn, active, seg[active], kind[active], gap[active])
+            g, dg, hg, stencil = self._kinematics(xn, active, detected)
             ka = self.stiffness * self.areas[active]
             if lam is None:
                 h2 = ka[:, None, None] * (np.einsum("ei,ej->eij", dg, dg) + g[:, None, None] * hg)
             else:
                 r = lam[active] - ka * g
                 h2 = ka[:, None, None] * np.einsum("ei,ej->eij", dg, dg) - r[:, None, None] * hg
-            local = 1 + seg[active] - self._start[active]                 # window slot of segment start a
-            slots = np.stack([np.zeros_like(local), local, local + 1], 1)  # (slave, a, b)
-            idx = (3 * slots[:, :, None] + np.arange(2)).reshape(len(active), 6)
-            blocks[active[:, None, None], idx[:, :, None], idx[:, None, :]] = h2
+            master_of = np.full(int(self.masters.max()) + 1, -1)
+            master_of[self.masters] = np.arange(len(self.masters))
+            slots = 1 + master_of[stencil] - self._start[active][:, None]   # window slots of the stencil
+            slots[:, 0] = 0                                                   # the slave
+            k = stencil.shape[1]
+            idx = (3 * slots[:, :, None] + np.arange(2)).reshape(len(active), 2 * k)
+            # a mirrored control point repeats a node: its blocks add
+            np.add.at(blocks, (active[:, None, None], idx[:, :, None], idx[:, None, :]), h2)
         self.time_s += time.perf_counter() - t0
         return blocks, nodes
 

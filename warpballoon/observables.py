@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from .membrane import principal_stretches, reference_basis, reference_frames
 from .model import Body, Model, State
@@ -91,26 +90,6 @@ def level_set_area(x: np.ndarray, triangles: np.ndarray, phi: np.ndarray) -> flo
         corner = (fk / (fk - fj)) * (fk / (fk - fl))
         out[np.flatnonzero(sel)] = a[sel] * share(corner)
     return float(out.sum())
-
-
-def contact_level(mesh, traction: np.ndarray, rings: int = 2) -> np.ndarray:
-    """A nodal field, positive exactly on the contact region, for :func:`level_set_area`:
-    the nodal contact ``traction`` (Pa) over the full contact pressure around the node
-    (the largest within ``rings`` rings of it), minus ½.
-
-    The contact edge so lies where the traction falls to half its local value, as it does
-    across a node that the edge passes (the traction threshold that the plates measure
-    with the gas pressure, :func:`plate_contact`, made local for a contact pressure that
-    varies along the surface, as on a wrinkled lumen).  0 traction around a node reads −½."""
-    e = mesh.edges()
-    n = len(traction)
-    adjacency = sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
-                              shape=(n, n)).tocsr() + sp.identity(n, format="csr")
-    local = np.asarray(traction, float).copy()
-    for _ in range(rings):
-        local = np.array([local[adjacency.indices[adjacency.indptr[i]:adjacency.indptr[i + 1]]].max()
-                          for i in range(n)])
-    return np.divide(traction, local, out=np.zeros(n), where=local > 0) - 0.5
 
 
 def nodal_traction(mesh, x: np.ndarray, nodes: np.ndarray, normal_force: np.ndarray) -> np.ndarray:

@@ -31,10 +31,15 @@ def nodal_gaps(model: Model, contact, x: np.ndarray) -> np.ndarray:
 def nodal_contact(model: Model, contact, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(gap, level, pressure) per node of the Model at ``state``: the gap (m) of
     :func:`nodal_gaps`; a level positive exactly where a node is in contact — minus the gap
-    under a penalty, under augmented enforcement the balloon's
-    :func:`~warpballoon.observables.contact_level` of its contact pressure (the edge where
-    the multipliers' traction halves); the contact pressure (Pa), a contact node's normal
-    contact force over its current area (0 elsewhere)."""
+    under a penalty; under augmented enforcement ±1 where the multiplier is positive or
+    not, so that the contact edge lies halfway between the last node in contact and the
+    first free one; the contact pressure (Pa), a contact node's normal contact force over
+    its current area (0 elsewhere).
+
+    Not a threshold on the contact pressure: on the node-to-segment contact the
+    multipliers alternate from node to node (e.g. 774, 232, 766, 155 Pa over four nodes that
+    all lie on the lumen within 0.2 nm, at 1330 Pa in seed 001's default lumen), and half
+    the local pressure would count every other node as free."""
     gap = nodal_gaps(model, contact, state.x)
     balloon, nodes = model.body(), contact.contact_nodes
     forces = contact.nodal_forces(state.x, Control(pressure=state.pressure, load=state.load),
@@ -44,7 +49,9 @@ def nodal_contact(model: Model, contact, state: State) -> tuple[np.ndarray, np.n
     pressure[nodes] = obs.nodal_traction(balloon.mesh, state.x[balloon.nodes], nodes, normal)[nodes]
     level = -gap
     if contact.augmented:
-        level[balloon.nodes] = obs.contact_level(balloon.mesh, pressure[balloon.nodes])
+        touching = np.zeros(model.n_nodes, bool)
+        touching[nodes] = contact.in_contact(state.x, state.load, state.history.get(contact.name))
+        level = np.where(touching, 1.0, -1.0)
     return gap, level, pressure
 
 

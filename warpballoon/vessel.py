@@ -92,11 +92,12 @@ def lumen_radii(tm: TissueMesh, x_tissue: np.ndarray) -> np.ndarray:
 def balloon_in_vessel(radius: float, thickness: float, material: Material, length: float, n_theta: int,
                       tm: TissueMesh, wall: UrethraWall, stiffness: float,
                       bulk_modulus: float = 50e6, threads: int = 1, enforcement: str = "penalty",
-                      tolerance: float | None = None) -> tuple[Model, SegmentContactTerm]:
+                      tolerance: float | None = None, curve: str = "polyline") -> tuple[Model, SegmentContactTerm]:
     """The balloon sector (mid-surface radius ``radius``, one element of ``length`` long,
     plane strain) inside the tissue, frictionless node-to-segment contact of stiffness
     ``stiffness`` (Pa/m) between the balloon's nodes and the lumen, enforced by a penalty or
-    exactly to ``tolerance`` m (:class:`~warpballoon.node_segment.SegmentContactTerm`).  Returns the Model
+    exactly to ``tolerance`` m, against the lumen as a polyline or a C¹ spline ``curve``
+    mirrored across the sector's planes (:class:`~warpballoon.node_segment.SegmentContactTerm`).  Returns the Model
     (balloon nodes first) and the contact term; :func:`start` poses its first State."""
     bm = tube_mesh(radius, length, n_theta, 1, tm.angle)
     nb = bm.n_nodes
@@ -104,7 +105,8 @@ def balloon_in_vessel(radius: float, thickness: float, material: Material, lengt
     tissue = TissueTerm(tm, wall, wall.axial_stretch, length, bulk_modulus, first_node=nb)
     cutoff = wall.dense_thickness
     contact = SegmentContactTerm(np.arange(nb), bm.nodal_areas(), tm.lumen + nb, stiffness, cutoff,
-                                 enforcement=enforcement, tolerance=tolerance)
+                                 enforcement=enforcement, tolerance=tolerance, curve=curve,
+                                 symmetry_angles=(0.0, tm.angle))
     bc = BoundaryConditions(nb + tm.mesh.n_nodes)
     tube_conditions(bm, bc)
     tissue_conditions(tm, bc, first=nb)
