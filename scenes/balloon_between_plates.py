@@ -195,7 +195,7 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
                "allowed_penetration_m": allowed, "gas_invariant_change": invariant(s) / invariant0 - 1,
                "force_balance_error": c["force_balance_error"], "max_stick_drift_m": contact.stick_drift(s.x, d, hist),
                "stick_nodes": int(np.sum(hist.status == STICK)), "slip_nodes": int(np.sum(hist.status == SLIP)),
-               **{key: s.extra.get(key, 0) for key in ("fire_fallbacks", "predictor_discarded", "cutbacks")},
+               **{key: s.extra.get(key, 0) for key in ("fire_fallbacks", "predictor_discarded", "cutbacks", "contact_passes")},
                "wrinkled_fraction": obs.wrinkled_fraction(model, s), "iterations": s.iterations}
         if mu > 0 and not np.isinf(mu):
             row["slip_front_radius_m"] = obs.slip_front(s.x, contact.nodes_np, hist, before[0], c["radius"], r0)

@@ -102,15 +102,19 @@ def contact_measures(model: Model, state: State, ring: np.ndarray, nodal_gap: np
 def maxima(rows: list[dict], free_rows: list[dict]) -> dict:
     """Maxima of BAF and CCF over the steps ``rows`` (:func:`contact_measures`) and the
     pressures at which they occur (seed 001 Fig. 7), the final values, the largest
-    penetration, the last step's largest principal strain, and with a free inflation
-    (``free_rows``) its largest relative pressure error against the reference."""
+    penetration, the last step's largest principal strain, the solves of all steps
+    (``contact_passes``: more than one a step where exact contact or friction solved it
+    again) and the exact contact's tolerance (m, None under a penalty), and with a free
+    inflation (``free_rows``) its largest relative pressure error against the reference."""
     baf = np.array([np.nan if r["baf"] is None else r["baf"] for r in rows])
     ccf = np.array([r["ccf"] for r in rows])
     pres = np.array([r["pressure_Pa"] for r in rows])
     out = {"max_baf": None, "pressure_at_max_baf_Pa": None, "final_baf": None,
            "max_ccf": float(ccf.max()), "pressure_at_max_ccf_Pa": float(pres[int(np.argmax(ccf))]),
            "final_ccf": float(ccf[-1]), "max_penetration_m": float(max(r["max_penetration_m"] for r in rows)),
-           "max_principal_strain": float(rows[-1]["max_principal_strain"])}
+           "max_principal_strain": float(rows[-1]["max_principal_strain"]),
+           "contact_passes": int(sum(r.get("contact_passes", 0) for r in rows[1:])),
+           "contact_tolerance_m": rows[-1].get("contact_tolerance_m")}
     if np.isfinite(baf).any():
         i = int(np.nanargmax(baf))
         out.update(max_baf=float(baf[i]), pressure_at_max_baf_Pa=float(pres[i]), final_baf=float(baf[-1]))

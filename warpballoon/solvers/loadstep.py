@@ -3,9 +3,9 @@
 The load parameter is the pressure (Pa) under pressure control, the enclosed volume (m³)
 under volume control, or the displacement of the moving colliders (m) under displacement
 control, where the pressure follows from an enclosed gas (or stays at the starting
-pressure).  With friction, each converged step updates the contact history (anchors,
-stick/slip) and is solved again until that update changes nothing (at most ``max_lag``
-passes).  A secant predictor from the last two converged steps gives each
+pressure).  With friction or exact contact, each converged step updates the contact
+history (anchors, stick/slip, multipliers) and is solved again until that update changes
+nothing (at most ``max_lag`` passes, counted in ``State.extra["contact_passes"]``).  A secant predictor from the last two converged steps gives each
 solve its starting point.  A step that fails is split in halves, at most ``max_cutbacks``
 times; the sub-steps are not recorded, only the scheduled loads are.
 """
@@ -153,7 +153,7 @@ class Stepper:
             iterations += new.iterations
             fallbacks += fb
             new.iterations = iterations
-            new.extra["friction_passes"] = passes
+            new.extra["contact_passes"] = passes
             new.extra["fire_fallbacks"] = fallbacks
             if not ok:
                 return new, False

@@ -151,6 +151,7 @@ def summary(p: dict, results: list[dict], refs) -> dict:
         fb = [abs(r["force_balance_error"]) for r in rows if r["force_balance_error"] is not None]
         entry["max_force_balance_error"] = max(fb) if fb else None
         entry["max_gas_invariant_change"] = max(abs(r["gas_invariant_change"]) for r in res["rows"])
+        entry["contact_passes"] = int(sum(r["contact_passes"] for r in rows))  # solves: > steps with exact contact
         runs.append(entry)
         report.append(f"mu = {res['friction']:g}: {entry['steps']} steps in {res['wall_time_s']:.1f} s, "
                       f"max penetration {1e3 * entry['max_penetration_m']:.3f} mm "

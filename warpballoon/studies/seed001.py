@@ -138,7 +138,8 @@ class LumenSteps:
         tissue = model.term("tissue").stresses(xt) if self.continuum else None
         extra = tissue_measures(model, s.x, self.x_pre, self.n_copies, tissue) if self.continuum else {}
         row = {"step": k, **contact_measures(model, s, self.ring, gap, self.n_copies, level), **extra,
-               "allowed_penetration_m": self.allowed, "iterations": s.iterations,
+               "allowed_penetration_m": self.allowed, "contact_tolerance_m": self.contact.tolerance,
+               "iterations": s.iterations, "contact_passes": s.extra.get("contact_passes", 0),
                "fire_fallbacks": s.extra.get("fire_fallbacks", 0),
                "predictor_discarded": s.extra.get("predictor_discarded", 0)}
         reading = self.sensors.read(s.x, level > 0.0, pressure)
