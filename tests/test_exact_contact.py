@@ -204,6 +204,22 @@ def test_exact_contact_forces_are_the_multipliers():
     assert change == 0.0 and np.array_equal(again.multiplier, committed.multiplier)
 
 
+def test_sensitivities_refuse_the_multipliers_and_identification_says_so_first():
+    """Penalty node-to-segment contact keeps no history (its sensitivities hold); the
+    multipliers do, and the direct method does not carry them."""
+    from warpballoon.sensitivity import state_derivatives
+    from warpballoon.studies.seed001 import check_identification
+
+    for enforcement in ("penalty", "augmented"):
+        tm, pre, radius, model, contact = _round_vessel(enforcement, tolerance=1e-9)
+        assert model.has_history() == (enforcement == "augmented")
+    with pytest.raises(ValueError, match="contact=augmented"):
+        state_derivatives(model, vessel.start(model, pre.x), [])
+    p = {q.name: q.default for q in cwl.PARAMETERS} | {"tissue": "continuum", "contact": "augmented"}
+    with pytest.raises(ValueError, match="contact=penalty"):
+        check_identification(p)
+
+
 @pytest.mark.parametrize("scene, sets, message", [
     (plates, ["contact=exact"], "contact must be one of"),
     (plates, ["contact=augmented", "contact_tolerance=0"], "contact_tolerance"),

@@ -54,10 +54,15 @@ class Measurement:
         return self.pressures > 0
 
 
+CONTACT_PRESSURE = "_contact_pressure_Pa"  # the ending of a sensor's contact-pressure column
+
+
 def read_sensors(path, strain_columns, contact_columns) -> Measurement:
     """Read and check a ``sensors.csv``: exactly the columns ``step`` (optional),
-    ``pressure_Pa``, ``strain_columns`` and ``contact_columns``; numbers only, no NaN or
-    inf, pressures ≥ 0 and strictly increasing, contact flags 0 or 1.  Raises BadInput."""
+    ``pressure_Pa``, ``strain_columns`` and ``contact_columns`` (the sensors' contact
+    pressures, ``*_contact_pressure_Pa``, which a scene writes beside them, are allowed and
+    not read: the fit does not use them); numbers only, no NaN or inf, pressures ≥ 0 and
+    strictly increasing, contact flags 0 or 1.  Raises BadInput."""
     path = Path(path)
     try:
         with open(path, newline="") as fh:
@@ -69,7 +74,7 @@ def read_sensors(path, strain_columns, contact_columns) -> Measurement:
     header = [h.strip() for h in rows[0]]
     expected = ["pressure_Pa", *strain_columns, *contact_columns]
     missing = [c for c in expected if c not in header]
-    extra = [c for c in header if c not in expected and c != "step"]
+    extra = [c for c in header if c not in expected and c != "step" and not c.endswith(CONTACT_PRESSURE)]
     if missing or extra or len(set(header)) != len(header):
         parts = [f"missing {', '.join(missing)}" if missing else "", f"unexpected {', '.join(extra)}" if extra else "",
                  "repeated column names" if len(set(header)) != len(header) else ""]

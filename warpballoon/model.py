@@ -113,7 +113,8 @@ class Term(abc.ABC):
     * :meth:`initial_history` ``(x, control)``: the history a run starts from.
     * :meth:`commit` ``(x, control, history) -> (history, change)``: the history after
       the converged positions x (numpy) and how much it changed (0: a fixed point);
-      :meth:`repass` the history to solve the same step again from.
+      :meth:`repass` the history to solve the same step again from; :meth:`keeps_history`
+      whether this instance's commit can change anything.
     * :meth:`penalty_contacts`, :meth:`correct_prediction`: what the load stepper asks of
       contact (0 and None otherwise).
     * :meth:`close`: release what the term holds (threads); :meth:`Model.close` calls it.
@@ -141,6 +142,11 @@ class Term(abc.ABC):
 
     def commit(self, x: np.ndarray, control: Control, history) -> tuple[Any, float]:
         return history, 0.0
+
+    def keeps_history(self) -> bool:
+        """Whether :meth:`commit` can change the history (what the load stepper iterates
+        and sensitivities refuse).  Default: whether the class overrides it."""
+        return type(self).commit is not Term.commit
 
     def repass(self, committed, used):
         """The history to solve a step again from when its commit changed too much:
@@ -504,7 +510,7 @@ class Model:
 
     def has_history(self) -> bool:
         """Whether any term keeps a history between steps (contact, friction)."""
-        return any(type(t).commit is not Term.commit for t in self.terms)
+        return any(t.keeps_history() for t in self.terms)
 
     def repass(self, committed: dict, used: dict) -> dict:
         """Every term's :meth:`Term.repass`."""

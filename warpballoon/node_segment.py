@@ -367,6 +367,10 @@ class SegmentContactTerm(ContactTermBase):
     def initial_history(self, x: np.ndarray, control) -> SegmentHistory:
         return SegmentHistory(np.zeros(len(self.slaves)))
 
+    def keeps_history(self) -> bool:
+        """Only the multipliers of exact enforcement: penalty contact has no history."""
+        return self.augmented
+
     def commit(self, x: np.ndarray, control, history) -> tuple[SegmentHistory, float]:
         """Under augmented enforcement the multipliers after converged positions x, λ ← r,
         and the largest move of one over k A·tolerance when that exceeds 1 (else 0);

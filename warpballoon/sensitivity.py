@@ -70,7 +70,8 @@ def explicit_force_derivative(model: Model, pert: Perturbation, x: np.ndarray, c
 def state_derivatives(model: Model, state: State, perts: list[Perturbation], solver=None) -> np.ndarray:
     """dx/dθ (k, n, 3) at the converged pressure-controlled ``state`` for each perturbation."""
     if model.has_history():
-        raise ValueError("sensitivities of a path with history-dependent terms (friction) are not supported")
+        raise ValueError("sensitivities of a path with history-dependent terms (friction, the multipliers of "
+                         "contact=augmented) are not supported: use contact=penalty for identification")
     control = Control(pressure=state.pressure, load=state.load)
     t = model.bc.reduced_basis()
     own = solver is None

@@ -322,9 +322,13 @@ FIT_PARAMETERS = {
 def check_identification(p: dict) -> None:
     """What an identification needs beyond the scene's check: the sensitivities exist for
     continuum tissue (a rigid lumen has no tissue to identify, and the lumped wall's
-    tabulated law is not differentiated)."""
+    tabulated law is not differentiated), with penalty contact (the multipliers of
+    contact=augmented are a history whose sensitivity is not carried)."""
     if p["tissue"] != "continuum":
         raise ValueError(f"identification needs tissue=continuum (got tissue={p['tissue']}): add --set tissue=continuum")
+    if p["contact"] != "penalty":
+        raise ValueError(f"identification needs contact=penalty (got contact={p['contact']}): its sensitivities do "
+                         f"not follow the multipliers of exact contact yet")
 
 
 def parameter_value(p: dict, name: str) -> float:
