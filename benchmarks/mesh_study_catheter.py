@@ -9,7 +9,9 @@ each level's difference from the Richardson estimate f3 + (f3 − f2)/(2^p − 1
 is given as the ratio of each run's wall time to the coarsest run's, measured in the
 same invocation.  Prints JSON; ``--out FILE`` also writes it.
 
-    python benchmarks/mesh_study_catheter.py [--levels 48,96,192] [--out mesh_study.json]
+    python benchmarks/mesh_study_catheter.py [--levels 48,96,192] [--set contact=augmented ...] [--out mesh_study.json]
+
+Each run also reports its FIRE fallbacks and its solves (``contact_passes``).
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ def main(argv=None):
             t = time.perf_counter()
             s = execute(scene, sets, Path(tmp) / f"n{n}", progress=False)
             runs.append({"n_theta": n, "unknowns": s["unknowns"], "steps": s["steps"],
+                         "fire_fallbacks": s["solver"]["fire_fallbacks"], "contact_passes": s["contact_passes"],
                          "wall_time_s": time.perf_counter() - t, **{q: s[q] for q in QUANTITIES},
                          "pressure_at_max_baf_Pa": s["pressure_at_max_baf_Pa"]})
     for r in runs:

@@ -36,13 +36,14 @@ from warpballoon.model import Control, Model
 from warpballoon.plots import render_surface
 from warpballoon.reference import PlatesReferences
 from warpballoon.cli import script_main
-from warpballoon.scene import CONTACT_PARAMETERS, Param, contact_enforcement, length, positive
+from warpballoon.scene import CONTACT_PARAMETERS, Param, contact_enforcement, length, one_of, positive
 from warpballoon.setups import inflation, sphere_model
 from warpballoon.solvers.loadstep import StepFailed, continuation
 from warpballoon.studies import seed000
 from warpballoon.studies.seed000 import profile_displacements, schedule
 
 NAME = "balloon_between_plates"
+COUNTS = ("fire_fallbacks", "predictor_discarded", "cutbacks", "contact_passes")  # per step, from State.extra
 DESCRIPTION = "inflated Mooney-Rivlin balloon squeezed between two plates, any friction (seed 000)"
 PARAMETERS = [
     Param("radius", 0.05, "m", "uninflated radius r0 (seed 000 Table 1)"),
@@ -105,14 +106,12 @@ def check(p: dict) -> None:
     if not p["plate_start_gap"] < p["max_displacement"]:
         raise ValueError(f"plate_start_gap {p['plate_start_gap']} m: the plate never reaches the balloon within "
                          f"max_displacement = {p['max_displacement']} m")
-    if p["gas"] not in ("isothermal", "adiabatic", "constant"):
-        raise ValueError(f"gas must be isothermal, adiabatic or constant, got {p['gas']!r}")
+    one_of(p, "gas", ("isothermal", "adiabatic", "constant"))
     if p["gas"] == "adiabatic" and not p["gamma"] > 1:
         raise ValueError(f"gamma must exceed 1 for gas=adiabatic (1.4 for air), got {p['gamma']}")
     if p["ambient_pressure"] < 0:
         raise ValueError(f"ambient_pressure must be >= 0 Pa (0 = gauge-pressure gas law), got {p['ambient_pressure']}")
-    if p["membrane_law"] not in ("tension_field", "plain"):
-        raise ValueError(f"membrane_law must be tension_field or plain, got {p['membrane_law']!r}")
+    one_of(p, "membrane_law", ("tension_field", "plain"))
     for key, low in (("n", 4), ("steps", 1), ("preinflation_steps", 1)):
         if p[key] < low:
             raise ValueError(f"{key} must be an integer >= {low}, got {p[key]!r}")
@@ -130,8 +129,7 @@ def check(p: dict) -> None:
 def kernels(p: dict) -> list:
     """The Warp kernels a run launches (Newton, the plate contact, bending if asked for),
     compiled before its clock starts."""
-    extra = [bending_forces_kernel] if p["bending"] else []
-    return inflation("newton") + [contact_forces_kernel, query_kernel] + extra
+    return inflation("newton") + [contact_forces_kernel, query_kernel] + ([bending_forces_kernel] if p["bending"] else [])
 
 
 def size_estimate(p: dict) -> dict:
@@ -169,10 +167,9 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
     z_pole = float(st.x[:, 2].max())  # first touch
     plate = Plane((0.0, 0.0, z_pole + p["plate_start_gap"]), (0.0, 0.0, -1.0))
     size = obs.mean_edge_length(mesh, st.x)
-    contact = ContactTerm(mesh, plate, friction=mu, tangential_penalty=p["tangential_penalty"],
-                          **contact_enforcement(p, size))
     allowed = p["penetration"] * size
-    contact = contact.calibrated(st.x, st.pressure, allowed)
+    contact = ContactTerm(mesh, plate, friction=mu, tangential_penalty=p["tangential_penalty"],
+                          **contact_enforcement(p, size)).calibrated(st.x, st.pressure, allowed)
     model = balloon_model(p, mat, [contact])
     st.load = 0.0  # the load parameter is now the plate displacement
     st.history = model.initial_history(st.x, Control(pressure=st.pressure), st.history)
@@ -195,7 +192,7 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
                "allowed_penetration_m": allowed, "gas_invariant_change": invariant(s) / invariant0 - 1,
                "force_balance_error": c["force_balance_error"], "max_stick_drift_m": contact.stick_drift(s.x, d, hist),
                "stick_nodes": int(np.sum(hist.status == STICK)), "slip_nodes": int(np.sum(hist.status == SLIP)),
-               **{key: s.extra.get(key, 0) for key in ("fire_fallbacks", "predictor_discarded", "cutbacks", "contact_passes")},
+               **{key: s.extra.get(key, 0) for key in COUNTS},
                "wrinkled_fraction": obs.wrinkled_fraction(model, s), "iterations": s.iterations}
         if mu > 0 and not np.isinf(mu):
             row["slip_front_radius_m"] = obs.slip_front(s.x, contact.nodes_np, hist, before[0], c["radius"], r0)

@@ -35,7 +35,7 @@ from warpballoon.contact import ContactTerm, contact_forces_kernel
 from warpballoon.io import write_table
 from warpballoon.materials import URETHRA_WALLS, Ogden
 from warpballoon.cli import script_main
-from warpballoon.scene import CONTACT_PARAMETERS, Param, contact_enforcement, default_of, ignored, length, positive
+from warpballoon.scene import CONTACT_PARAMETERS, Param, contact_enforcement, default_of, ignored, length, one_of, positive
 from warpballoon.sensing import maxima
 from warpballoon.setups import inflation, tube_mesh, tube_model
 from warpballoon.solvers.loadstep import continuation
@@ -77,7 +77,7 @@ PARAMETERS = [
     Param("tissue_dense_elements", 4, "-", "continuum tissue: elements across the dense layer"),
     Param("tissue_loose_elements", 12, "-", "continuum tissue: elements across the loose layer (graded)"),
     Param("bulk_modulus", 50e6, "Pa", "continuum tissue: mean-dilatation penalty κ (J − 1 ≈ −p/κ)"),
-    Param("lumen_curve", "polyline", "-", "continuum tissue: the lumen the balloon touches, polyline or spline (C¹)"),
+    Param("lumen_curve", "polyline", "-", "continuum tissue: the lumen the balloon touches, polyline or spline (C1)"),
     Param("wall_law", "tube", "-", "compliant wall law: tube (thick HGO bilayer, eq. 41) or ring (dense ring)"),
     Param("render_at", (100.0, 300.0, 500.0, 700.0), "Pa", "pressures of the cross-section renders"),
     Param("sensor_angles", (0.0, 7.5, 15.0, 22.5, 30.0, 37.5, 45.0, 52.5, 60.0, 67.5, 75.0, 82.5, 90.0), "deg",
@@ -106,39 +106,20 @@ def check(p: dict) -> None:
                 "tissue=compliant (its wall law sets the give)", "tissue=rigid or tissue=continuum")
     _require(0 <= p["aspect"] < p["mean_radius"] - p["distance"],
              f"aspect must lie in [0, mean_radius - distance), got {p['aspect']} m")
-    _require(tissue in ("rigid", "compliant", "continuum"),
-             f"tissue must be rigid, compliant or continuum, got {tissue!r}")
+    one_of(p, "tissue", ("rigid", "compliant", "continuum"))
     _require(not p["wrinkles"] < 0, f"wrinkles must be >= 0, got {p['wrinkles']}")
     _require(not (p["wrinkles"] < 2 and p["aspect"] > 0),
              f"wrinkles must be >= 2 (or aspect = 0 for a round lumen), got {p['wrinkles']}")
     if tissue == "continuum":
-        _require(0 < p["axial_stretch"] <= MAX_AXIAL_STRETCH, f"axial_stretch must be positive and at most "
-                 f"{MAX_AXIAL_STRETCH:g} (the tissue parameters were fitted near 1.3), got {p['axial_stretch']}")
-        _require(p["lumen_curve"] in ("polyline", "spline"), f"lumen_curve must be polyline or spline, "
-                 f"got {p['lumen_curve']!r}")
-        _require(p["dense_thickness"] > 0 and p["bulk_modulus"] > 0,
-                 "dense_thickness and bulk_modulus must be positive")
-        edge = p["mean_radius"] + p["aspect"] + p["dense_thickness"]
-        _require(p["outer_radius"] > edge,
-                 f"outer_radius {p['outer_radius']} m lies inside the dense layer (its outer edge reaches {edge} m)")
-        _require(not p["aspect"] >= p["dense_thickness"], f"aspect {p['aspect']} m exceeds the dense layer "
-                 f"({p['dense_thickness']} m): the folds would reach through it (the lumen r(θ) > 0 is a polar curve "
-                 f"and cannot cross itself while aspect < mean_radius - distance)")
-        for key in ("tissue_dense_elements", "tissue_loose_elements"):
-            _require(not int(p[key]) < 1, f"{key} must be >= 1, got {p[key]}")
-        loose = p["outer_radius"] - (p["mean_radius"] + p["dense_thickness"])
-        _require(not loose <= p["dense_thickness"] / p["tissue_dense_elements"],
-                 f"the loose layer ({loose:.3g} m from the mean dense edge to outer_radius) is thinner than one "
-                 f"dense-layer element: move outer_radius out")
-    _require(p["tissue_set"] in URETHRA_WALLS,
-             f"tissue_set must be one of {sorted(URETHRA_WALLS)}, got {p['tissue_set']!r}")
+        seed001.check_continuum(p, MAX_AXIAL_STRETCH)
+    one_of(p, "tissue_set", sorted(URETHRA_WALLS))
     for key in TISSUE_CONSTANTS:
         _require(p[key] >= 0, f"{key} must be positive (or 0 for the tissue_set value), got {p[key]}")
         _require(not (p[key] > 0 and tissue == "rigid"),
                  f"{key} sets the tissue law: use it with tissue=compliant or tissue=continuum")
     if tissue == "rigid":
         ignored(p, PARAMETERS, ["tissue_set"], "tissue=rigid", "tissue=compliant or tissue=continuum")
-    _require(p["wall_law"] in ("tube", "ring"), f"wall_law must be tube or ring, got {p['wall_law']!r}")
+    one_of(p, "wall_law", ("tube", "ring"))
     _require(all(0.0 <= a <= 90.0 for a in p["sensor_angles"]) and 0.0 < p["sensor_width"] <= 90.0,
              "sensor_angles must lie in [0, 90] deg (the quarter) and sensor_width in (0, 90] deg")
     _require(not (p["n_theta"] < 8 or p["growth"] <= 1.0), "n_theta must be >= 8 and growth > 1")

@@ -194,12 +194,11 @@ class MeridianPlates:
         if 0 < self.friction < math.inf and len(nodes):
             slide = x[2 * nodes] - anchor[nodes]
             trial = grad[2 * nodes] - stiff[nodes] * slide
-            bound = self.friction * -grad[2 * nodes + 1]
+            bound = self.friction * np.maximum(-grad[2 * nodes + 1], 0.0)
             slip = np.abs(trial) > bound
             state[nodes[slip]] = np.sign(trial[slip])
             res = res.copy()
-            res[rows] = np.where(slip, grad[2 * nodes] + self.friction * state[nodes] * grad[2 * nodes + 1],
-                                 stiff[nodes] * slide)
+            res[rows] = np.where(slip, grad[2 * nodes] - state[nodes] * bound, stiff[nodes] * slide)
         return np.append(res, g), (ke - p * kv, gv, dg_dv, dg_dp, grad, nodes, rows, state)
 
     def _jacobian(self, free, stiff, parts):
@@ -213,9 +212,10 @@ class MeridianPlates:
         if 0 < self.friction < math.inf and len(nodes):
             slip = state[nodes] != 0
             keep[rows[~slip]] = 0.0
+            pressed = grad[2 * nodes + 1] < 0
             c_rows.append(rows[slip])
             c_cols.append(2 * nodes[slip] + 1)
-            c_vals.append(self.friction * state[nodes[slip]])
+            c_vals.append(self.friction * state[nodes[slip]] * pressed[slip])
             extra = sp.csr_matrix((stiff[nodes[~slip]], (rows[~slip], rows[~slip])), shape=(size, size))
         c = sp.csr_matrix((np.concatenate(c_vals), (np.concatenate(c_rows), np.concatenate(c_cols))),
                           shape=(size, 2 * self.n + 2))

@@ -22,9 +22,11 @@ from .. import solid, vessel
 from ..io import ObservablesCSV, Recorder, VTUSeries, write_table
 from ..materials import tissue_layers
 from ..model import Model
+from ..node_segment import CURVES
 from ..papers import cite
 from ..plots import plot_curves, plot_panels, render_cross_sections
 from ..reference import cylinder_hoop_stretch, cylinder_pressure
+from ..scene import one_of
 from ..sensing import StrainSensors, contact_measures, lumped_estimates, nodal_contact, nodal_gaps, tissue_measures
 from ..sensitivity import Perturbation, path_sensitivities
 from ..solvers.loadstep import StepFailed, continuation
@@ -317,6 +319,33 @@ FIT_PARAMETERS = {
     "aspect": lambda p: (0.0, min(p["dense_thickness"], p["mean_radius"] - p["distance"])),
     "mean_radius": lambda p: (p["aspect"] + p["distance"], p["outer_radius"] - p["aspect"] - p["dense_thickness"]),
 }
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ValueError(message)
+
+
+def check_continuum(p: dict, max_axial_stretch: float) -> None:
+    """The continuum tissue's parameters (``tissue=continuum``), before anything runs:
+    ValueError naming the parameter, its value and what is allowed."""
+    _require(0 < p["axial_stretch"] <= max_axial_stretch, f"axial_stretch must be positive and at most "
+             f"{max_axial_stretch:g} (the tissue parameters were fitted near 1.3), got {p['axial_stretch']}")
+    one_of(p, "lumen_curve", CURVES)
+    _require(p["dense_thickness"] > 0 and p["bulk_modulus"] > 0,
+             "dense_thickness and bulk_modulus must be positive")
+    edge = p["mean_radius"] + p["aspect"] + p["dense_thickness"]
+    _require(p["outer_radius"] > edge,
+             f"outer_radius {p['outer_radius']} m lies inside the dense layer (its outer edge reaches {edge} m)")
+    _require(not p["aspect"] >= p["dense_thickness"], f"aspect {p['aspect']} m exceeds the dense layer "
+             f"({p['dense_thickness']} m): the folds would reach through it (the lumen r(θ) > 0 is a polar curve "
+             f"and cannot cross itself while aspect < mean_radius - distance)")
+    for key in ("tissue_dense_elements", "tissue_loose_elements"):
+        _require(not int(p[key]) < 1, f"{key} must be >= 1, got {p[key]}")
+    loose = p["outer_radius"] - (p["mean_radius"] + p["dense_thickness"])
+    _require(not loose <= p["dense_thickness"] / p["tissue_dense_elements"],
+             f"the loose layer ({loose:.3g} m from the mean dense edge to outer_radius) is thinner than one "
+             f"dense-layer element: move outer_radius out")
 
 
 def check_identification(p: dict) -> None:
