@@ -168,15 +168,11 @@ class SegmentContactTerm(ContactTermBase):
         return span, gap, np.zeros_like(kind), xi
 
     # ---- the spline master ----------------------------------------------------------
-    def _controls(self, pts: np.ndarray, span: np.ndarray) -> np.ndarray:
-        """The control points (m, 3, 2) of the spans ``span`` of the master through the
-        (in-plane) positions ``pts``, the mirrored neighbour standing in beyond each end."""
-        m = len(pts)
-        c = np.stack([pts[np.clip(span - 1, 0, m - 1)], pts[span], pts[np.clip(span + 1, 0, m - 1)]], 1)
-        first, last = span == 0, span == m - 1
-        c[first, 0] = pts[1] @ self.mirrors[0].T
-        c[last, 2] = pts[m - 2] @ self.mirrors[1].T
-        return c
+    def _controls(self, pts: np.ndarray) -> np.ndarray:
+        """The control points (M, 3, 2) of every span of the master through the (in-plane)
+        positions ``pts``, the mirrored neighbour standing in beyond each end."""
+        ext = np.concatenate([(pts[1] @ self.mirrors[0].T)[None], pts, (pts[-2] @ self.mirrors[1].T)[None]])
+        return np.stack([ext[:-2], ext[1:-1], ext[2:]], 1)
 
     def _project(self, s: np.ndarray, pts: np.ndarray, span: np.ndarray, xi: np.ndarray, iterations: int = 30):
         """The closest points of the slaves at ``s`` on the spline: Newton on
@@ -185,8 +181,9 @@ class SegmentContactTerm(ContactTermBase):
         its concave side, Newton would climb to the farthest point)."""
         span, xi = span.copy(), xi.copy()
         last = len(pts) - 1
+        controls = self._controls(pts)
         for _ in range(iterations):
-            c = self._controls(pts, span)
+            c = controls[span]
             n, d1, d2 = _spline_shapes(xi)
             u = s - np.einsum("mj,mjk->mk", n, c)
             cx, cxx = np.einsum("mj,mjk->mk", d1, c), np.einsum("mj,mjk->mk", d2, c)
@@ -207,8 +204,7 @@ class SegmentContactTerm(ContactTermBase):
         (closest points); ``order`` 0 or 1 stops after g or ∇g.  A mirrored end control
         point is its mirror image's node, its derivatives mapped by the mirror."""
         m = len(active)
-        pts = x[self.masters][:, :2]
-        c = self._controls(pts, span)
+        c = self._controls(x[self.masters][:, :2])[span]
         n, d1, d2 = _spline_shapes(xi)
         a_u = np.concatenate([np.ones((m, 1)), -n], 1)          # u = s − c = Σ a_u P
         a_t = np.concatenate([np.zeros((m, 1)), d1], 1)         # c' = Σ a_t P
