@@ -50,7 +50,7 @@ NAME = "catheter_wrinkled_lumen"
 DESCRIPTION = "PDMS balloon catheter inflated 0-15 kPa in a wrinkled lumen: CCF, BAF (seed 001)"
 MAX_AXIAL_STRETCH, MAX_FINE_STEPS = 3.0, 1e5  # the tissue parameters were fitted near λz = 1.3
 CONTINUUM_ONLY = ("axial_stretch", "dense_thickness", "outer_radius", "tissue_dense_elements", "tissue_loose_elements",
-                  "bulk_modulus", "lumen_curve")
+                  "bulk_modulus", "lumen_curve", "contact_offset")
 PARAMETERS = [
     Param("mean_radius", 1.111e-3, "m", "mean inner lumen radius meanR"),
     Param("aspect", 0.1e-3, "m", "wrinkle amplitude aspectR (not given in the paper)"),
@@ -78,6 +78,8 @@ PARAMETERS = [
     Param("tissue_loose_elements", 12, "-", "continuum tissue: elements across the loose layer (graded)"),
     Param("bulk_modulus", 50e6, "Pa", "continuum tissue: mean-dilatation penalty κ (J − 1 ≈ −p/κ)"),
     Param("lumen_curve", "polyline", "-", "continuum tissue: the lumen the balloon touches, polyline or spline (C1)"),
+    Param("contact_offset", False, "-", "continuum tissue: contact on the balloon's outer face (mid-surface + h/2, "
+          "h its current thickness), the outer face then distance inside the lumen"),
     Param("wall_law", "tube", "-", "compliant wall law: tube (thick HGO bilayer, eq. 41) or ring (dense ring)"),
     Param("render_at", (100.0, 300.0, 500.0, 700.0), "Pa", "pressures of the cross-section renders"),
     Param("sensor_angles", (0.0, 7.5, 15.0, 22.5, 30.0, 37.5, 45.0, 52.5, 60.0, 67.5, 75.0, 82.5, 90.0), "deg",
@@ -181,7 +183,8 @@ def build(p: dict):
         allowed = p["penetration"] * size
         model, contact = vessel.balloon_in_vessel(r0, p["thickness"], mat, length, n_s, tissue.mesh, tissue.wall,
                                                   p["max_pressure"] / allowed, p["bulk_modulus"],
-                                                  curve=p["lumen_curve"], **contact_enforcement(p, size))
+                                                  curve=p["lumen_curve"], offset=p["contact_offset"],
+                                                  **contact_enforcement(p, size))
         return mat, free, model, contact, tissue.mesh, allowed
     # with aspect 0 the count only sets the sector (a quarter below 2): the collider needs one
     lumen = WrinkledLumen(p["mean_radius"], p["aspect"], max(p["wrinkles"], 2),

@@ -47,7 +47,7 @@ def test_spline_gap_forces_and_hessian_are_exact_derivatives(enforcement):
     rng = np.random.default_rng(1)
     x[:nb, :2] *= (radius + 1.3e-6) / radius
     x[:, :2] += 1e-8 * rng.standard_normal((len(x), 2))
-    history = SegmentHistory(np.where(rng.random(nb) < 0.5, 1e-6 * rng.random(nb), 0.0))
+    history = SegmentHistory(np.where(rng.random(nb) < 0.5, 1e-6 * rng.random(nb), 0.0), np.zeros(nb))
     e, grad = contact.energy_gradient(x, history)
     assert e > 0 and (contact.gaps(x)[0] < 0).all()
     hess = model.assemble(*contact.hessian_blocks(wp.array(x, dtype=wp.vec3d), None, history)).toarray()
@@ -130,6 +130,43 @@ def test_multipliers_carry_the_tube_pressure_of_a_round_lumen():
     # below ~100 Pa the tube's reference pressure is a few Pa, and the faceted lumen's mean
     # radius moves it by a few tenths of a percent (0.9 % at 8 Pa)
     assert np.abs(checked[10:, 0]).max() < 2e-3
+
+
+def test_the_outer_face_sits_on_the_lumen_half_the_current_thickness_off_the_mid_surface():
+    """Contact on the balloon's outer face (a 20 µm wall, so that the offset is far above
+    the tolerance): at every loaded step each node in contact has its outer face on the
+    lumen within the tolerance, i.e. its mid-surface h/2 inside it with h = H A₀/A its
+    current thickness, and the lagged offsets are those of the final positions to the
+    tolerance.  At each polar angle one of the one-element tube's two nodes touches: the
+    triangulation's two rings do not deform quite alike at this stiffness (the same
+    without the offset), and the other node's outer face stays within 0.2 % of h/2 of
+    the lumen."""
+    tol = 1e-9
+    tm = solid.tissue_sector(W.inner_radius, 0.0, 12, W.dense_thickness, W.outer_radius, 16, 4, 12)
+    pre = vessel.prestretch(tm, W, 1e-5)
+    thickness = 20e-6
+    radius = vessel.lumen_radii(tm, pre.x).min() - 1e-6 - 0.5 * thickness
+    k = 15e3 / (0.01 * radius * tm.angle / 16)
+    model, contact = vessel.balloon_in_vessel(radius, thickness, PDMS, 1e-5, 16, tm, W, k, enforcement="augmented",
+                                              tolerance=tol, curve="spline", offset=True)
+    mesh = model.body().mesh
+    checked = []
+
+    def on_step(k, s):
+        h = s.history[contact.name]
+        on = h.multiplier > 0
+        half = 0.5 * thickness * mesh.nodal_areas() / mesh.nodal_areas(s.x[model.body().nodes])
+        outer = contact.gaps(s.x)[0]
+        checked.append((on.sum(), np.abs(outer[on]).max(), np.abs(contact.pairs(s.x)[1] - half)[on].max(),
+                        np.abs(h.offset - half).max(), np.abs(outer).max() / half.max()))
+
+    guess = vessel.start(model, pre.x)
+    guess.x[model.body().nodes, :2] *= 1 + 0.5e-6 / radius
+    continuation(model, guess, "pressure", np.arange(200.0, 4001.0, 200.0), tol=vessel.TISSUE_TOL, on_step=on_step)
+    checked = np.array(checked)
+    assert len(checked) == 20 and checked[:, 0].min() >= mesh.n_nodes // 2
+    assert checked[:, 1:4].max() <= tol * 1.0001
+    assert checked[:, 4].max() < 2e-3
 
 
 QUICK_CONTINUUM = ["tissue=continuum", "free_inflation=false", "n_theta=48", "tissue_dense_elements=2",
@@ -215,9 +252,10 @@ def test_sensitivities_refuse_the_multipliers_and_identification_says_so_first()
         assert model.has_history() == (enforcement == "augmented")
     with pytest.raises(ValueError, match="contact=augmented"):
         state_derivatives(model, vessel.start(model, pre.x), [])
-    p = {q.name: q.default for q in cwl.PARAMETERS} | {"tissue": "continuum", "contact": "augmented"}
-    with pytest.raises(ValueError, match="contact=penalty"):
-        check_identification(p)
+    for change in ({"contact": "augmented"}, {"contact_offset": True}):
+        p = {q.name: q.default for q in cwl.PARAMETERS} | {"tissue": "continuum"} | change
+        with pytest.raises(ValueError, match="contact=penalty and no contact_offset"):
+            check_identification(p)
 
 
 @pytest.mark.parametrize("scene, sets, message", [
@@ -230,6 +268,7 @@ def test_sensitivities_refuse_the_multipliers_and_identification_says_so_first()
     (cwl, ["tissue=compliant", "contact=augmented"], "wall law"),
     (cwl, ["tissue=continuum", "lumen_curve=bezier"], "lumen_curve must be"),
     (cwl, ["lumen_curve=spline"], "tissue=continuum"),
+    (cwl, ["contact_offset=true"], "tissue=continuum"),
 ])
 def test_bad_contact_input_is_refused_before_anything_is_written(tmp_path, scene, sets, message):
     with pytest.raises(BadInput, match=message):
@@ -252,3 +291,9 @@ def test_terms_refuse_a_bad_enforcement():
         SegmentContactTerm([0], [1.0], [1, 2, 3, 4], 1.0, 1.0, curve="spline")
     with pytest.raises(ValueError, match="master curve"):
         SegmentContactTerm([0], [1.0], [1, 2, 3, 4], 1.0, 1.0, curve="nurbs")
+    for thickness in (0.0, -1e-6, np.nan):
+        with pytest.raises(ValueError, match="thickness"):
+            SegmentContactTerm(np.arange(mesh.n_nodes), mesh.nodal_areas(), [90, 91, 92, 93], 1.0, 1.0,
+                               offset_mesh=mesh, thickness=thickness)
+    with pytest.raises(ValueError, match="every node"):
+        SegmentContactTerm([0], [1.0], [90, 91, 92, 93], 1.0, 1.0, offset_mesh=mesh, thickness=1e-6)

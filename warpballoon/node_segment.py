@@ -33,6 +33,13 @@ With ``enforcement="augmented"`` each slave carries a multiplier λ ≥ 0 (N) in
 and the energy is ⟨λ − k A_s g⟩₊² / (2 k A_s), whose force r = ⟨λ − k A_s g⟩₊ acts along
 ∇g; each commit sets λ ← r (Uzawa) until no multiplier moves by more than k A_s times
 ``tolerance`` (m), as for the rigid colliders (:mod:`warpballoon.contact`).
+
+With ``offset_mesh`` (the slaves' own body, with its reference thickness H) contact is on
+the balloon's outer face: every gap is measured from the mid-surface plus h/2 along the
+normal, h = H A₀/A the current thickness of an incompressible membrane at a node of
+reference and current lumped areas A₀, A.  The offsets in the energy are those of the
+last commit (lagged, as the wall law's areas are), and the load stepper solves a step
+again until they move by less than the tolerance (augmented) or 1e-3 of themselves.
 """
 
 from __future__ import annotations
@@ -71,9 +78,12 @@ def _reflection(angle: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SegmentHistory:
-    """The augmented-Lagrangian multipliers (N) of the slaves, zero under a penalty."""
+    """The augmented-Lagrangian multipliers (N) of the slaves, zero under a penalty, and
+    the offsets (m) of their outer face from the mid-surface at the last commit (zero
+    without ``offset_mesh``)."""
 
     multiplier: np.ndarray
+    offset: np.ndarray
 
 
 class SegmentContactTerm(ContactTermBase):
@@ -83,6 +93,8 @@ class SegmentContactTerm(ContactTermBase):
 
     ``curve`` is ``"polyline"`` or ``"spline"`` (module docstring), the spline mirrored
     across the radial planes at ``symmetry_angles`` (rad: the first master's, the last's).
+    ``offset_mesh`` and ``thickness`` (m): contact on the outer face (module docstring);
+    the slaves are then that mesh's nodes in its order.
 
     The contact protocol's load parameter does not move anything here (both bodies are
     solved for); ``load`` is accepted and ignored, as is ``control``.  ``enforcement``
@@ -93,7 +105,7 @@ class SegmentContactTerm(ContactTermBase):
 
     def __init__(self, slaves, areas, masters, stiffness: float, cutoff: float, name: str = "two_body_contact",
                  enforcement: str = "penalty", tolerance: float | None = None, curve: str = "polyline",
-                 symmetry_angles: tuple[float, float] | None = None):
+                 symmetry_angles: tuple[float, float] | None = None, offset_mesh=None, thickness: float = 0.0):
         self.augmented, self.tolerance = check_enforcement(enforcement, tolerance)
         if curve not in CURVES:
             raise ValueError(f"the master curve must be one of {CURVES}, got {curve!r}")
@@ -108,6 +120,12 @@ class SegmentContactTerm(ContactTermBase):
         if len(self.masters) < WINDOW:
             raise ValueError(f"the master polyline needs at least {WINDOW} nodes")
         self.areas = np.asarray(areas, float)
+        if offset_mesh is not None:
+            if not (np.isfinite(thickness) and thickness > 0):
+                raise ValueError(f"an outer-face offset needs the membrane's positive thickness (m), got {thickness}")
+            if len(self.slaves) != offset_mesh.n_nodes:
+                raise ValueError("an outer-face offset needs every node of the slaves' mesh as a slave, in its order")
+        self.offset_mesh, self.thickness = offset_mesh, float(thickness)
         self.stiffness, self.cutoff, self.name = float(stiffness), float(cutoff), name
         self._start = None   # first master of each slave's Hessian window: a pattern cache, not physics
         self.time_s = 0.0    # wall time spent in this term's forces and Hessians (for benchmarks)
@@ -279,11 +297,18 @@ class SegmentContactTerm(ContactTermBase):
             vertex = (kd > 0) & (r > 0.0)
             n_vert = np.sign(gap[near])[:, None] * v / np.where(vertex, r, 1.0)[:, None]
             normal[near, :2] = np.where(vertex[:, None], n_vert, n_seg)
-        return gap, normal
+        return gap - self.offsets(x), normal
 
     def node_gaps(self, x: np.ndarray, load: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """(slave nodes, their signed gaps (m)) at positions x; ``load`` is ignored."""
-        return self.slaves, self.pairs(x)[1]
+        """(slave nodes, their signed gaps (m), from the outer face with an offset) at
+        positions x; ``load`` is ignored."""
+        return self.slaves, self.pairs(x)[1] - self.offsets(x)
+
+    def offsets(self, x: np.ndarray) -> np.ndarray:
+        """Half the current thickness h = H A₀/A at each slave (m; zeros without an offset)."""
+        if self.offset_mesh is None:
+            return np.zeros(len(self.slaves))
+        return 0.5 * self.thickness * self.areas / self.offset_mesh.nodal_areas(x[self.slaves])
 
     def _kinematics(self, x: np.ndarray, active: np.ndarray, detected, order: int = 2):
         """g, ∇g (m, 2k), ∇²g (m, 2k, 2k) in the plane and the stencil's global nodes (m, k)
@@ -349,11 +374,18 @@ class SegmentContactTerm(ContactTermBase):
     def _multipliers(self, history) -> np.ndarray | None:
         return history.multiplier if self.augmented and history is not None else None
 
-    def _active(self, x: np.ndarray, lam: np.ndarray | None = None):
+    def _offsets_of(self, x: np.ndarray, history) -> np.ndarray:
+        """The offsets the energy uses: the history's (lagged), else those at x."""
+        return history.offset if history is not None else self.offsets(x)
+
+    def _active(self, x: np.ndarray, lam: np.ndarray | None = None, offset: np.ndarray | None = None):
         """The slaves that carry a force at x (a negative gap, or under augmented
-        enforcement λ − k A g > 0), with :meth:`_detect`'s result."""
+        enforcement λ − k A g > 0; gaps less ``offset``), with :meth:`_detect`'s result
+        (the mid-surface's gaps)."""
         detected = self._detect(x)
         seg, gap = detected[:2]
+        if offset is not None and self.offset_mesh is not None:
+            gap = gap - offset
         if lam is None:
             active = np.flatnonzero((seg >= 0) & (gap < 0.0))
         else:
@@ -361,35 +393,43 @@ class SegmentContactTerm(ContactTermBase):
         return active, detected
 
     def initial_history(self, x: np.ndarray, control) -> SegmentHistory:
-        return SegmentHistory(np.zeros(len(self.slaves)))
+        return SegmentHistory(np.zeros(len(self.slaves)), self.offsets(x))
 
     def keeps_history(self) -> bool:
-        """Only the multipliers of exact enforcement: penalty contact has no history."""
-        return self.augmented
+        """The multipliers of exact enforcement and the lagged offsets; penalty contact on
+        the mid-surface has no history."""
+        return self.augmented or self.offset_mesh is not None
 
     def commit(self, x: np.ndarray, control, history) -> tuple[SegmentHistory, float]:
-        """Under augmented enforcement the multipliers after converged positions x, λ ← r,
-        and the largest move of one over k A·tolerance when that exceeds 1 (else 0);
-        under a penalty ``history`` unchanged."""
-        if not self.augmented:
+        """The history after converged positions x: under augmented enforcement λ ← r, the
+        offsets at x, and how far from a fixed point that is — the largest move of a
+        multiplier over k A (or of an offset) over the tolerance when that exceeds 1, else
+        0; under a penalty the largest move of an offset relative to the largest."""
+        if not self.keeps_history():
             return history, 0.0
+        offset = self.offsets(x)
+        moved = float(np.max(np.abs(offset - history.offset), initial=0.0))
+        if not self.augmented:
+            return SegmentHistory(history.multiplier, offset), moved / max(float(offset.max(initial=0.0)), 1e-300)
         lam = self._multipliers(history)
         seg, gap = self._detect(x)[:2]
         ka = self.stiffness * self.areas
-        force = np.where(seg >= 0, np.maximum(lam - ka * gap, 0.0), 0.0)
-        violation = float(np.max(np.abs(force - lam) / ka, initial=0.0))
-        return SegmentHistory(force), (violation / self.tolerance if violation > self.tolerance else 0.0)
+        force = np.where(seg >= 0, np.maximum(lam - ka * (gap - history.offset), 0.0), 0.0)
+        violation = max(float(np.max(np.abs(force - lam) / ka, initial=0.0)), moved)
+        return SegmentHistory(force, offset), (violation / self.tolerance if violation > self.tolerance else 0.0)
 
     # ---- the Term protocol ----------------------------------------------------------
     def energy_gradient(self, x: np.ndarray, history=None, reported: bool = False) -> tuple[float, np.ndarray]:
         """Energy (J) and its gradient (n, 3) at positions x; ``reported``: the gradient of
         the multipliers' forces alone (λ ∇g, the committed contact forces; energy 0)."""
         lam = self._multipliers(history)
-        active, detected = self._active(x, lam)
+        offset = self._offsets_of(x, history)
+        active, detected = self._active(x, lam, offset)
         grad = np.zeros((len(x), 3))
         if len(active) == 0:
             return 0.0, grad
         g, dg, _, nodes = self._kinematics(x, active, detected, order=1)
+        g = g - offset[active]
         ka = self.stiffness * self.areas[active]
         if lam is None:
             e, r = float(0.5 * np.sum(ka * g * g)), -ka * g
@@ -419,7 +459,8 @@ class SegmentContactTerm(ContactTermBase):
         t0 = time.perf_counter()
         xn = x.numpy()
         lam = self._multipliers(history)
-        active, detected = self._active(xn, lam)
+        offset = self._offsets_of(xn, history)
+        active, detected = self._active(xn, lam, offset)
         seg = detected[0]
         if self._start is None:
             self._start = np.clip(self._nearest_by_angle(xn) - 1, 0, len(self.masters) - WINDOW)
@@ -435,6 +476,7 @@ class SegmentContactTerm(ContactTermBase):
         blocks = np.zeros((len(self.slaves), size, size))
         if len(active):
             g, dg, hg, stencil = self._kinematics(xn, active, detected)
+            g = g - offset[active]
             ka = self.stiffness * self.areas[active]
             if lam is None:
                 h2 = ka[:, None, None] * (np.einsum("ei,ej->eij", dg, dg) + g[:, None, None] * hg)

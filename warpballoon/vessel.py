@@ -92,12 +92,14 @@ def lumen_radii(tm: TissueMesh, x_tissue: np.ndarray) -> np.ndarray:
 def balloon_in_vessel(radius: float, thickness: float, material: Material, length: float, n_theta: int,
                       tm: TissueMesh, wall: UrethraWall, stiffness: float,
                       bulk_modulus: float = 50e6, threads: int = 1, enforcement: str = "penalty",
-                      tolerance: float | None = None, curve: str = "polyline") -> tuple[Model, SegmentContactTerm]:
+                      tolerance: float | None = None, curve: str = "polyline",
+                      offset: bool = False) -> tuple[Model, SegmentContactTerm]:
     """The balloon sector (mid-surface radius ``radius``, one element of ``length`` long,
     plane strain) inside the tissue, frictionless node-to-segment contact of stiffness
     ``stiffness`` (Pa/m) between the balloon's nodes and the lumen, enforced by a penalty or
     exactly to ``tolerance`` m, against the lumen as a polyline or a C¹ spline ``curve``
-    mirrored across the sector's planes (:class:`~warpballoon.node_segment.SegmentContactTerm`).  Returns the Model
+    mirrored across the sector's planes, on the balloon's mid-surface or (``offset``) its
+    outer face (:class:`~warpballoon.node_segment.SegmentContactTerm`).  Returns the Model
     (balloon nodes first) and the contact term; :func:`start` poses its first State."""
     bm = tube_mesh(radius, length, n_theta, 1, tm.angle)
     nb = bm.n_nodes
@@ -106,7 +108,8 @@ def balloon_in_vessel(radius: float, thickness: float, material: Material, lengt
     cutoff = wall.dense_thickness
     contact = SegmentContactTerm(np.arange(nb), bm.nodal_areas(), tm.lumen + nb, stiffness, cutoff,
                                  enforcement=enforcement, tolerance=tolerance, curve=curve,
-                                 symmetry_angles=(0.0, tm.angle))
+                                 symmetry_angles=(0.0, tm.angle), offset_mesh=bm if offset else None,
+                                 thickness=thickness)
     bc = BoundaryConditions(nb + tm.mesh.n_nodes)
     tube_conditions(bm, bc)
     tissue_conditions(tm, bc, first=nb)

@@ -251,17 +251,27 @@ class MeridianPlates:
             step = spsolve(self._jacobian(free, stiff, parts), -res)
             if not np.all(np.isfinite(step)):
                 raise RuntimeError("singular tangent")
-            t = 1.0
+            # halve the step until the residual drops; failing that, take the shortest
+            # admissible trial (a way out of a stall between branches of the return map), but
+            # always a point whose residual was evaluated there: none admissible is a failure
+            # of this solve, which the load step's halving can recover from
+            t, trial = 1.0, None
             for _ in range(12):
                 xt = x.copy()
                 xt[free] += t * step[:-1]
                 pt = p + t * step[-1]
                 if np.all(np.hypot(np.diff(xt[0::2]), np.diff(xt[1::2])) > 0) and np.all(xt[2::2] > 0):
                     rt, pa = self._residual(xt, pt, on, anchor, free, stiff, fixed_volume)
-                    if np.all(np.isfinite(rt)) and np.max(np.abs(rt)) < (1 - 1e-4 * t) * norm:
-                        break
+                    if np.all(np.isfinite(rt)):
+                        trial = xt, pt, rt, pa
+                        if np.max(np.abs(rt)) < (1 - 1e-4 * t) * norm:
+                            break
                 t *= 0.5
-            x, p, res, parts = xt, pt, rt, pa
+            if trial is None:
+                raise RuntimeError(f"Newton's line search found no admissible point in 12 halvings (residual "
+                                   f"{norm:.3g}): every trial collapses an element, puts a node on the axis "
+                                   f"or has a non-finite residual")
+            x, p, res, parts = trial
         raise RuntimeError(f"Newton did not converge (residual {norm:.3g})")
 
     def _free_balloon(self) -> _Step:

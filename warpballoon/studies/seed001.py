@@ -66,9 +66,12 @@ def prestretched(p: dict) -> vessel.PrestretchedTissue:
 
 def balloon_radius(p: dict) -> float:
     """Reference mid-surface radius of the balloon (m): ``distance`` inside the innermost
-    lumen point, which for continuum tissue is that of the pre-stretched lumen."""
+    lumen point, which for continuum tissue is that of the pre-stretched lumen (and with
+    ``contact_offset`` the outer face is ``distance`` inside, the mid-surface half the
+    thickness more)."""
     if p["tissue"] == "continuum":
-        return float(prestretched(p).lumen_radii.min()) - p["distance"]
+        face = 0.5 * p["thickness"] if p["contact_offset"] else 0.0
+        return float(prestretched(p).lumen_radii.min()) - p["distance"] - face
     return p["mean_radius"] - p["aspect"] - p["distance"]
 
 
@@ -355,9 +358,10 @@ def check_identification(p: dict) -> None:
     contact=augmented are a history whose sensitivity is not carried)."""
     if p["tissue"] != "continuum":
         raise ValueError(f"identification needs tissue=continuum (got tissue={p['tissue']}): add --set tissue=continuum")
-    if p["contact"] != "penalty":
-        raise ValueError(f"identification needs contact=penalty (got contact={p['contact']}): its sensitivities do "
-                         f"not follow the multipliers of exact contact yet")
+    if p["contact"] != "penalty" or p["contact_offset"]:
+        raise ValueError(f"identification needs contact=penalty and no contact_offset (got contact={p['contact']}, "
+                         f"contact_offset={p['contact_offset']}): its sensitivities do not follow the multipliers of "
+                         f"exact contact or the lagged offsets yet")
 
 
 def parameter_value(p: dict, name: str) -> float:
