@@ -170,7 +170,7 @@ def test_the_outer_face_sits_on_the_lumen_half_the_current_thickness_off_the_mid
 
 
 QUICK_CONTINUUM = ["tissue=continuum", "free_inflation=false", "n_theta=48", "tissue_dense_elements=2",
-                   "tissue_loose_elements=6", "max_pressure=3000", "growth=1.3", "render_at=100",
+                   "tissue_loose_elements=6", "max_pressure=1500", "fine_step=25", "render_at=100",
                    "lumen_curve=spline", "contact=augmented"]
 
 

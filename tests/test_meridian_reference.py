@@ -3,6 +3,7 @@ against the shooting ODEs, its finite friction against the stick–slip march wh
 valid, its convergence in the meridian and in the load step, Coulomb's law in its states,
 the reversed slip that the march cannot follow, and bad input."""
 
+import functools
 import math
 
 import numpy as np
@@ -20,6 +21,12 @@ KEYS = ("plate_force", "contact_radius", "equator_radius", "pressure")
 
 def _meridian(mu, n=200, steps=20, d=D, **kw):
     return MeridianPlates(MAT, R, H, STRETCH, mu, n_elements=n, **kw).at([d], n_steps=steps)[0]
+
+
+@functools.lru_cache(maxsize=None)
+def _meridian_once(mu):
+    """``_meridian(mu)``, solved once per module run (the solutions are only read)."""
+    return _meridian(mu)
 
 
 def _rel(a, b):
@@ -45,9 +52,65 @@ def _profile_error(sol, ref):
 @pytest.mark.parametrize("mu,kind", [(0.0, "frictionless"), (1e-4, "frictionless"), (math.inf, "no_slip"),
                                      (1e4, "no_slip")])
 def test_the_limits_are_the_shooting_references(odes, mu, kind):
-    sol = _meridian(mu)
+    sol = _meridian_once(mu)
     assert max(_rel(sol, odes[kind]).values()) < 1e-3, _rel(sol, odes[kind])
     assert _profile_error(sol, odes[kind]) < 1e-3
+
+
+@pytest.mark.parametrize("mu", [3.0, 30.0, 100.0, 300.0, 1e4])
+def test_a_plate_that_holds_every_node_is_the_no_slip_plate(mu):
+    """The no-slip march's largest |T|/N on the plate is 2.6 (a node the step after it
+    lands), so from μ = 3 on nothing ever slides and every state is the no-slip one: the same
+    equations (a stick row holds the radius μ = ∞ fixes), equal to Newton's tolerance
+    (nodal forces to 1e-8 of μ0 H R Δα: ~1e-9 of the plate force, seen 1e-13).  μ = 100 gave
+    11 % less force and μ = 300 crashed while a tensile edge node took μ|N| of 'friction'."""
+    sol, ref = _meridian_once(mu), _meridian_once(math.inf)
+    assert max(_rel(sol, ref).values()) < 1e-8, _rel(sol, ref)
+    assert sol.regime == "stick" and sol.front_radius == pytest.approx(ref.front_radius, rel=1e-8)
+    assert np.max(np.abs(sol.profile["stretch_meridional"] / ref.profile["stretch_meridional"] - 1)) < 1e-8
+
+
+def test_a_node_the_plate_pulls_carries_no_shear():
+    """Coulomb with N < 0 (a node the contact set will release): the return map's row is T,
+    whatever μ and the slide, and its Jacobian is the derivative of that row."""
+    mer = MeridianPlates(MAT, R, H, STRETCH, 100.0, n_elements=20)
+    start = mer._start
+    on = np.zeros(mer.n + 1, bool)
+    on[:4] = True  # three nodes lifted onto a plate at the pole: it pulls the outermost
+    x = start.x.copy()
+    x[1::2][on] = start.h
+    anchor = x[0::2] - 1e-3  # they slid outward in the step
+    fixed = np.zeros(2 * mer.n + 2, bool)
+    fixed[0] = fixed[-1] = True
+    fixed[1::2] |= on
+    free = np.flatnonzero(~fixed)
+    stiff = np.abs(mer._membrane(x)[1].diagonal()[0::2])
+    res, parts = mer._residual(x, start.p, on, anchor, free, stiff, False)
+    grad, nodes, rows = parts[4], parts[5], parts[6]
+    pulled = -grad[2 * nodes + 1] < 0
+    assert list(nodes[pulled]) == [3] and parts[7][3] != 0
+    assert res[rows[pulled]] == pytest.approx(grad[2 * nodes[pulled]], abs=1e-15)
+    jac = mer._jacobian(free, stiff, parts).toarray()
+    eps = 1e-7
+    for j in range(len(free)):
+        xp, xm = x.copy(), x.copy()
+        xp[free[j]] += eps
+        xm[free[j]] -= eps
+        fd = (mer._residual(xp, start.p, on, anchor, free, stiff, False)[0]
+              - mer._residual(xm, start.p, on, anchor, free, stiff, False)[0]) / (2 * eps)
+        assert jac[rows, j] == pytest.approx(fd[rows], rel=1e-5, abs=1e-6 * np.abs(jac).max())
+
+
+def test_a_line_search_that_finds_no_admissible_point_raises(monkeypatch):
+    """A Newton step that sends every radius through the axis at each of the twelve
+    lengths tried is a RuntimeError, which the load step's halving catches (it read an
+    unbound trial before: μ = 300 crashed with UnboundLocalError)."""
+    import warpballoon.reference.meridian as meridian
+
+    mer = MeridianPlates(MAT, R, H, STRETCH, 0.1, n_elements=20)
+    monkeypatch.setattr(meridian, "spsolve", lambda a, b: np.full(len(b), -1e6))
+    with pytest.raises(RuntimeError, match="line search found no admissible point"):
+        mer.at([D], n_steps=1)
 
 
 def test_finite_friction_matches_the_stick_slip_march():

@@ -178,10 +178,12 @@ class MeridianPlates:
     def _residual(self, x, p, on, anchor, free, stiff, fixed_volume):
         """The equations at (x, p) for the nodes ``on`` the plate: ∂Π/∂q = 0 for every unknown
         q, the gas law, and per node on the plate with 0 < μ < ∞ the Coulomb return map in
-        its complementarity form (Alart–Curnier), ρ − ρ_a = 0 where |T − k (ρ − ρ_a)| ≤ μ N
-        (stick) and T = μ N s otherwise (slip, s the sign of T − k (ρ − ρ_a)); T = ∂Π/∂ρ,
-        N = −∂Π/∂z, k a stiffness that scales the two branches alike.  Returns the residual,
-        what the Jacobian needs, and the per-node friction state (+1/−1 slip, 0 stick)."""
+        its complementarity form (Alart–Curnier), ρ − ρ_a = 0 where |T − k (ρ − ρ_a)| ≤ μ N₊
+        (stick) and T = μ N₊ s otherwise (slip, s the sign of T − k (ρ − ρ_a)); T = ∂Π/∂ρ,
+        N = −∂Π/∂z, N₊ = max(N, 0), k a stiffness that scales the two branches alike.  A node
+        the plate would have to pull (N < 0, released once the solve has converged) thus
+        carries no shear.  Returns the residual, what the Jacobian needs, and the per-node
+        friction state (+1/−1 slip, 0 stick)."""
         ge, ke = self._membrane(x)
         vh, gv, kv = self._volume(x)
         grad = ge - p * gv
@@ -194,6 +196,11 @@ class MeridianPlates:
         if 0 < self.friction < math.inf and len(nodes):
             slide = x[2 * nodes] - anchor[nodes]
             trial = grad[2 * nodes] - stiff[nodes] * slide
+            # the bound of the positive part: extended to N < 0, T = μ N s is a "friction" of
+            # μ|N| along the slide; a tensile edge node of a contact set that lands too many
+            # nodes was dragged inward by it, at μ = 100 several elements, folding the
+            # meridian, and Newton settled on another equilibrium (11 % less plate force)
+            # once the contact set had released those nodes
             bound = self.friction * np.maximum(-grad[2 * nodes + 1], 0.0)
             slip = np.abs(trial) > bound
             state[nodes[slip]] = np.sign(trial[slip])
@@ -205,7 +212,8 @@ class MeridianPlates:
         hess, gv, dg_dv, dg_dp, grad, nodes, rows, state = parts
         size = len(free)
         # C maps ∂Π/∂x to the rows: identity, a slipping node's radial row plus μ s times its
-        # normal row, a sticking node's row replaced by k e_ρ
+        # normal row where N > 0 (the bound μ N₊ is flat below), a sticking node's row
+        # replaced by k e_ρ
         keep = np.ones(size)
         c_rows, c_cols, c_vals = [np.arange(size)], [free], [keep]
         extra = None
