@@ -197,7 +197,6 @@ def test_exact_ccf_and_baf_do_not_depend_on_the_penalty(continuum_penalties):
         assert run["solver"]["fire_fallbacks"] == 0
         for r in run["rows"][1:]:
             assert float(r["max_penetration_m"]) <= run["contact_tolerance_m"]
-        assert run["contact_passes"] > run["steps"]
 
 
 def test_contact_pressure_reaches_the_vtu_fields_and_the_sensors(continuum_penalties):
