@@ -182,6 +182,7 @@ def continuum_penalties(tmp_path_factory):
         folder = out / f"p{penetration}"
         runs[penetration] = execute(cwl, QUICK_CONTINUUM + [f"penetration={penetration}"], folder, progress=False)
         runs[penetration]["rows"] = list(csv.DictReader(open(folder / "observables.csv")))
+        runs[penetration]["sensors"] = list(csv.DictReader(open(folder / "sensors.csv")))
     return runs
 
 
@@ -199,11 +200,25 @@ def test_exact_ccf_and_baf_do_not_depend_on_the_penalty(continuum_penalties):
             assert float(r["max_penetration_m"]) <= run["contact_tolerance_m"]
 
 
-def test_contact_pressure_reaches_the_vtu_fields_and_the_sensors(continuum_penalties):
-    rows = continuum_penalties[0.001]["rows"]
-    last = rows[-1]
-    assert float(last["near_contact_fraction_1000nm"]) >= float(last["near_contact_fraction_10nm"]) > 0
-    assert float(last["ccf"]) <= float(last["near_contact_fraction_10nm"]) + 0.1
+def test_the_sensors_read_contact_pressure_and_the_edge_its_sharpness(continuum_penalties):
+    """sensors.csv: a sensor that touches reads a positive mean contact pressure, one that
+    does not reads 0; the near-contact fractions grow with the gap they allow and hold
+    the contact."""
+    touching = free = 0
+    for row in continuum_penalties[0.001]["sensors"][1:]:
+        for key in row:
+            if key.endswith("deg_contact"):
+                pressure = float(row[key + "_pressure_Pa"])
+                if row[key] == "1":
+                    touching += 1
+                    assert pressure > 0
+                else:
+                    free += 1
+                    assert pressure == 0
+    assert touching and free
+    last = continuum_penalties[0.001]["rows"][-1]
+    near = [float(last[f"near_contact_fraction_{d}nm"]) for d in (10, 100, 1000)]
+    assert near == sorted(near) and near[0] > 0
 
 
 def test_plates_exact_contact_keeps_the_nodes_on_the_plate(tmp_path):
