@@ -99,9 +99,11 @@ def test_multipliers_carry_the_tube_pressure_of_a_round_lumen():
     """Round balloon in a round deformable lumen, exact contact on the spline: the balloon
     sits on the lumen (every gap within the tolerance), the contact pressure read from
     the multipliers (their sum over the balloon's area) is the tube's pressure at the
-    lumen's radius, and p is the free cylinder's plus the tube's.  Node by node the
-    multipliers spread ±8 % about it: node-to-segment contact between the two bodies'
-    unmatched nodes does not pass the patch test."""
+    lumen's radius (measured within 3.1e-4 from 100 Pa on), and p is the free cylinder's
+    plus the tube's.  Node by node the multipliers are not uniform (±6–7 % about the mean
+    up to 1.4 kPa, growing to ±89 % at 6 kPa, alternating along each ring): node-to-segment
+    contact between the two bodies' unmatched nodes does not pass the patch test, which
+    is why contact is read from the multipliers' sign and their sum, not their values."""
     tol = 1e-9
     tm, pre, radius, model, contact = _round_vessel("augmented", tolerance=tol)
     balloon, tissue = model.body().nodes, model.body("tissue").nodes
@@ -129,7 +131,7 @@ def test_multipliers_carry_the_tube_pressure_of_a_round_lumen():
     assert np.abs(checked[:, 1]).max() < 1e-2
     # below ~100 Pa the tube's reference pressure is a few Pa, and the faceted lumen's mean
     # radius moves it by a few tenths of a percent (0.9 % at 8 Pa)
-    assert np.abs(checked[10:, 0]).max() < 2e-3
+    assert np.abs(checked[10:, 0]).max() < 1e-3
 
 
 def test_the_outer_face_sits_on_the_lumen_half_the_current_thickness_off_the_mid_surface():
@@ -231,14 +233,17 @@ def test_plates_exact_contact_keeps_the_nodes_on_the_plate(tmp_path):
     rows = {k: list(csv.DictReader(open(tmp_path / k / "observables.csv"))) for k in ("penalty", "exact")}
     assert exact["max_penetration_m"] < 0.2 * pen["max_penetration_m"]
     for rp, re in zip(rows["penalty"][1:], rows["exact"][1:]):
-        assert float(re["max_penetration_m"]) <= 1e-3 * float(re["allowed_penetration_m"]) / 0.02 * 1.5
+        # the tolerance is 1e-3 of the element size, the allowed penalty depth 0.02 of it
+        assert float(re["max_penetration_m"]) <= 1e-3 * float(re["allowed_penetration_m"]) / 0.02 * (1 + 1e-12)
         assert float(re["plate_force_N"]) == pytest.approx(float(rp["plate_force_N"]), rel=2e-2)
     assert exact["contact_passes"] > pen["contact_passes"] >= len(rows["penalty"]) - 1
 
 
 def test_exact_contact_forces_are_the_multipliers():
-    """A flat membrane pushed through a plate: the committed multipliers are the forces
-    the term reports, and the next commit after a solve at rest changes nothing."""
+    """A flat membrane 1 cm through a plate (k = 10 N/m): the first commit sets every
+    multiplier to k·1 cm and reports a violation of 1e4 tolerances, the term reports the
+    multipliers as its forces, and a commit with the membrane on the plate keeps them and
+    reads settled."""
     mesh = disk(1.0, 4)
     plate = Plane((0.0, 0.0, 0.0), (0.0, 0.0, -1.0))
     term = ContactTerm(mesh, plate, stiffness=10.0, enforcement="augmented", tolerance=1e-6)
@@ -246,7 +251,7 @@ def test_exact_contact_forces_are_the_multipliers():
     x[:, 2] = 0.01
     history = term.initial_history(x, Control())
     committed, change = term.commit(x, Control(), history)
-    assert change > 1.0 and np.allclose(committed.multiplier, 0.1)
+    assert change == pytest.approx(1e4) and np.allclose(committed.multiplier, 0.1)
     forces = term.nodal_forces(x, Control(), committed)
     assert np.allclose(forces[:, 2], -committed.multiplier) and np.allclose(forces[:, :2], 0.0)
     on = x.copy()
@@ -270,6 +275,116 @@ def test_sensitivities_refuse_the_multipliers_and_identification_says_so_first()
         p = {q.name: q.default for q in cwl.PARAMETERS} | {"tissue": "continuum"} | change
         with pytest.raises(ValueError, match="contact=penalty and no contact_offset"):
             check_identification(p)
+
+
+@pytest.mark.parametrize("collider", ["plane", "cylinder"])
+@pytest.mark.parametrize("scale", [1.0, 0.01])
+def test_augmented_kernel_forces_and_hessian_are_exact_derivatives(collider, scale):
+    """The rigid contact kernel with multipliers on 60 % of the nodes (some carrying a
+    force at a positive gap, some released): forces −∂E/∂x and the nodal Hessian agree
+    with central differences, at the calibrated stiffness and softened 100×."""
+    import dataclasses
+    from warpballoon.colliders import Cylinder
+
+    rng = np.random.default_rng(0)
+    mesh = disk(1.0, 4)
+    x = mesh.vertices.copy()
+    x[:, 2] = 0.01 * rng.standard_normal(len(x))
+    if collider == "plane":
+        body = Plane((0.0, 0.0, 0.0), (0.0, 0.0, -1.0))
+    else:
+        body, x[:, 2] = Cylinder(0.8, side="outside", axis=(1.0, 0.0, 0.0)), x[:, 2] + 0.8
+    term = ContactTerm(mesh, body, stiffness=10.0 * (1 + rng.random(mesh.n_nodes)), enforcement="augmented",
+                       tolerance=1e-6)
+    control = Control(penalty_scale=scale)
+    lam = np.where(rng.random(mesh.n_nodes) < 0.6, 0.1 * rng.random(mesh.n_nodes), 0.0)
+    history = dataclasses.replace(term.initial_history(x, control), multiplier=lam)
+
+    def energy_forces(y):
+        f, e = wp.zeros(len(y), dtype=wp.vec3d), wp.zeros(1, dtype=wp.float64)
+        term.add_forces(wp.array(y, dtype=wp.vec3d), f, e, control, history)
+        return e.numpy()[0], f.numpy()
+
+    e, f = energy_forces(x)
+    blocks, _ = term.hessian_blocks(wp.array(x, dtype=wp.vec3d), control, history)
+    assert np.count_nonzero(np.linalg.norm(f, axis=1)) >= 5
+    h = 1e-7
+    for i in range(mesh.n_nodes):
+        for d in range(3):
+            xp, xm = x.copy(), x.copy()
+            xp[i, d] += h
+            xm[i, d] -= h
+            (ep, fp), (em, fm) = energy_forces(xp), energy_forces(xm)
+            assert abs(-f[i, d] - (ep - em) / (2 * h)) < 1e-7 * np.abs(f).max()
+            assert np.abs(-(fp[i] - fm[i]) / (2 * h) - blocks[i][:, d]).max() < 1e-7 * np.abs(blocks).max()
+
+
+def test_segment_contact_on_slaves_numbered_after_the_masters():
+    """The Hessian's window slots for slaves whose node numbers exceed every master's
+    (an IndexError once), checked against finite differences of the gradient."""
+    theta = np.linspace(0.0, np.radians(30.0), 7)
+    lumen = np.c_[np.cos(theta), np.sin(theta), np.zeros(7)] * 1e-3
+    slaves = np.c_[np.cos(theta[1:-1] + 0.01), np.sin(theta[1:-1] + 0.01), np.zeros(5)] * 0.999e-3
+    x = np.vstack([lumen, slaves])
+    for curve in ("polyline", "spline"):
+        term = SegmentContactTerm(np.arange(7, 12), np.full(5, 1e-8), np.arange(7), 1e12, 1e-4, curve=curve,
+                                  symmetry_angles=(0.0, np.radians(30.0)))
+        y = x.copy()
+        y[7:, :2] *= 1.0 + 2e-3                              # every slave through the lumen
+        blocks, nodes = term.hessian_blocks(wp.array(y, dtype=wp.vec3d))
+        dense = np.zeros((36, 36))
+        for b, n in zip(blocks, nodes):
+            idx = (3 * n[:, None] + np.arange(3)).ravel()
+            dense[np.ix_(idx, idx)] += b
+        grad = term.energy_gradient(y)[1]
+        assert np.abs(grad).max() > 0
+        for node, d in ((7, 0), (9, 1), (3, 0), (0, 1)):
+            yp, ym = y.copy(), y.copy()
+            yp[node, d] += 1e-12
+            ym[node, d] -= 1e-12
+            col = (term.energy_gradient(yp)[1] - term.energy_gradient(ym)[1]).ravel() / 2e-12
+            assert np.abs(col - dense[:, 3 * node + d]).max() < 1e-5 * np.abs(dense).max()
+
+
+def test_a_multiplier_at_a_small_positive_gap_is_reported_as_contact():
+    """A slave in contact (λ > 0) that the last solve left just off the lumen: the term
+    reports its multiplier as its force, as in_contact says it touches."""
+    theta = np.linspace(0.0, np.radians(30.0), 7)
+    lumen = np.c_[np.cos(theta), np.sin(theta), np.zeros(7)] * 1e-3
+    term = SegmentContactTerm([0], [1e-8], np.arange(1, 8), 1e9, 1e-4, enforcement="augmented", tolerance=1e-10,
+                              curve="spline", symmetry_angles=(0.0, np.radians(30.0)))
+    ray = np.array([np.cos(theta[3]), np.sin(theta[3]), 0.0])
+    on_curve = 0.99e-3 + term.gaps(np.vstack([0.99e-3 * ray, lumen]))[0][0]
+    x = np.vstack([(on_curve - 1e-9) * ray, lumen])                 # 1 nm off the spline
+    history = SegmentHistory(np.array([1e-12]), np.zeros(1))     # λ/(kA) = 1e-13 m < the gap
+    assert term.gaps(x)[0][0] > 1e-13 and term.in_contact(x, 0.0, history)[0]
+    force = term.nodal_forces(x, Control(), history)[0]
+    assert np.linalg.norm(force) == pytest.approx(1e-12, rel=1e-9)
+
+
+def test_a_contact_history_that_never_settles_says_so():
+    """A term whose history never settles: the step fails naming the history, not a
+    pressure maximum."""
+    from warpballoon.materials import make_material
+    from warpballoon.model import Term
+    from warpballoon.setups import sphere_model
+    from warpballoon.solvers.loadstep import StepFailed
+
+    class Restless(Term):
+        name = "restless"
+
+        def add_forces(self, x, f, energy, control, history):
+            pass
+
+        def hessian_blocks(self, x, control, history):
+            return np.zeros((0, 3, 3)), np.zeros((0, 1), int)
+
+        def commit(self, x, control, history):
+            return history, 1.0
+
+    model = sphere_model(1.0, 1e-2, make_material("neo_hookean", c10=1e5), 4, extra_terms=[Restless()])
+    with pytest.raises(StepFailed, match="did not settle in 8 solves"):
+        continuation(model, model.initial_state(), "pressure", [100.0], max_cutbacks=1)
 
 
 @pytest.mark.parametrize("scene, sets, message", [

@@ -351,7 +351,8 @@ class ContactTerm(ContactTermBase):
         changed = 0.0
         if self.augmented:
             violation = float(np.max(np.abs(force - h["multiplier"]) / k, initial=0.0))
-            changed = violation / self.tolerance if violation > self.tolerance else 0.0
+            # not (≤): a NaN violation (a zero stiffness) must not read as settled
+            changed = 0.0 if violation <= self.tolerance else violation / self.tolerance
             h["multiplier"] = force
         if self.wall is not None:
             # the wall pushes on the balloon's current area: lag the nodal areas like the
@@ -390,7 +391,8 @@ class ContactTerm(ContactTermBase):
         else:
             h["status"] = np.where(touching, SLIP, FREE).astype(np.int32)
         h["previous"], h["load"] = p - offset, float(load)
-        if self.friction > 0 and not self.no_slip:
+        if self.friction > 0 and not self.no_slip and not self.augmented:
+            # under exact contact the multipliers' own criterion bounds the change of the cap
             changed += float(np.max(np.abs(fn - h["normal_force"]), initial=0.0) /
                              max(float(fn.max(initial=0.0)), 1e-300))
         h["normal_force"] = fn

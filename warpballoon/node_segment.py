@@ -39,7 +39,8 @@ the balloon's outer face: every gap is measured from the mid-surface plus h/2 al
 normal, h = H A₀/A the current thickness of an incompressible membrane at a node of
 reference and current lumped areas A₀, A.  The offsets in the energy are those of the
 last commit (lagged, as the wall law's areas are), and the load stepper solves a step
-again until they move by less than the tolerance (augmented) or 1e-3 of themselves.
+again until they move by less than the tolerance (augmented) or, under a penalty, by less
+than its ``lag_tol`` times the largest offset.
 """
 
 from __future__ import annotations
@@ -58,7 +59,6 @@ f64 = wp.float64
 _E = np.array([[0.0, 1.0], [-1.0, 0.0]])   # ∂²(u × v)/∂u∂v
 WINDOW = 4  # masters per slave in the Hessian's fixed pattern
 CURVES = ("polyline", "spline")
-_E2 = np.array([[0.0, 1.0], [-1.0, 0.0]])  # a × b = aᵀ E b
 
 
 def _spline_shapes(xi: np.ndarray):
@@ -126,6 +126,7 @@ class SegmentContactTerm(ContactTermBase):
             if len(self.slaves) != offset_mesh.n_nodes:
                 raise ValueError("an outer-face offset needs every node of the slaves' mesh as a slave, in its order")
         self.offset_mesh, self.thickness = offset_mesh, float(thickness)
+        self._reference_areas = None if offset_mesh is None else offset_mesh.nodal_areas()
         self.stiffness, self.cutoff, self.name = float(stiffness), float(cutoff), name
         self._start = None   # first master of each slave's Hessian window: a pattern cache, not physics
         self.time_s = 0.0    # wall time spent in this term's forces and Hessians (for benchmarks)
@@ -251,7 +252,7 @@ class SegmentContactTerm(ContactTermBase):
             return g, np.einsum("mij,mi->mj", jac, dg), None, nodes
         kron = lambda a, b, mat: np.einsum("mi,mj,kl->mikjl", a, b, mat).reshape(m, 8, 8)  # noqa: E731
         proj = np.eye(2)[None] - outer(t, t)
-        hh_cross = kron(a_t, a_u, _E2) + kron(a_u, a_t, _E2.T)
+        hh_cross = kron(a_t, a_u, _E) + kron(a_u, a_t, _E.T)   # a × b = aᵀ E b
         hh_length = np.einsum("mi,mj,mkl->mikjl", a_t, a_t, proj / length[:, None, None]).reshape(m, 8, 8)
         g_yy = (hh_cross / length[:, None, None] - (outer(d_cross, d_length) + outer(d_length, d_cross))
                 / (length**2)[:, None, None] - (cross / length**2)[:, None, None] * hh_length
@@ -308,7 +309,7 @@ class SegmentContactTerm(ContactTermBase):
         """Half the current thickness h = H A₀/A at each slave (m; zeros without an offset)."""
         if self.offset_mesh is None:
             return np.zeros(len(self.slaves))
-        return 0.5 * self.thickness * self.areas / self.offset_mesh.nodal_areas(x[self.slaves])
+        return 0.5 * self.thickness * self._reference_areas / self.offset_mesh.nodal_areas(x[self.slaves])
 
     def _kinematics(self, x: np.ndarray, active: np.ndarray, detected, order: int = 2):
         """g, ∇g (m, 2k), ∇²g (m, 2k, 2k) in the plane and the stencil's global nodes (m, k)
@@ -378,16 +379,19 @@ class SegmentContactTerm(ContactTermBase):
         """The offsets the energy uses: the history's (lagged), else those at x."""
         return history.offset if history is not None else self.offsets(x)
 
-    def _active(self, x: np.ndarray, lam: np.ndarray | None = None, offset: np.ndarray | None = None):
+    def _active(self, x: np.ndarray, lam: np.ndarray | None = None, offset: np.ndarray | None = None,
+                reported: bool = False):
         """The slaves that carry a force at x (a negative gap, or under augmented
-        enforcement λ − k A g > 0; gaps less ``offset``), with :meth:`_detect`'s result
-        (the mid-surface's gaps)."""
+        enforcement λ − k A g > 0; gaps less ``offset``; ``reported``: λ > 0, the
+        committed contact), with :meth:`_detect`'s result (the mid-surface's gaps)."""
         detected = self._detect(x)
         seg, gap = detected[:2]
         if offset is not None and self.offset_mesh is not None:
             gap = gap - offset
         if lam is None:
             active = np.flatnonzero((seg >= 0) & (gap < 0.0))
+        elif reported:
+            active = np.flatnonzero((seg >= 0) & (lam > 0.0))
         else:
             active = np.flatnonzero((seg >= 0) & (lam - self.stiffness * self.areas * gap > 0.0))
         return active, detected
@@ -416,7 +420,8 @@ class SegmentContactTerm(ContactTermBase):
         ka = self.stiffness * self.areas
         force = np.where(seg >= 0, np.maximum(lam - ka * (gap - history.offset), 0.0), 0.0)
         violation = max(float(np.max(np.abs(force - lam) / ka, initial=0.0)), moved)
-        return SegmentHistory(force, offset), (violation / self.tolerance if violation > self.tolerance else 0.0)
+        # not (≤): a NaN violation (a zero stiffness or area) must not read as settled
+        return SegmentHistory(force, offset), (0.0 if violation <= self.tolerance else violation / self.tolerance)
 
     # ---- the Term protocol ----------------------------------------------------------
     def energy_gradient(self, x: np.ndarray, history=None, reported: bool = False) -> tuple[float, np.ndarray]:
@@ -424,7 +429,7 @@ class SegmentContactTerm(ContactTermBase):
         the multipliers' forces alone (λ ∇g, the committed contact forces; energy 0)."""
         lam = self._multipliers(history)
         offset = self._offsets_of(x, history)
-        active, detected = self._active(x, lam, offset)
+        active, detected = self._active(x, lam, offset, reported)
         grad = np.zeros((len(x), 3))
         if len(active) == 0:
             return 0.0, grad
@@ -485,8 +490,8 @@ class SegmentContactTerm(ContactTermBase):
                 h2 = ka[:, None, None] * np.einsum("ei,ej->eij", dg, dg) - r[:, None, None] * hg
             master_of = np.full(int(self.masters.max()) + 1, -1)
             master_of[self.masters] = np.arange(len(self.masters))
-            slots = 1 + master_of[stencil] - self._start[active][:, None]   # window slots of the stencil
-            slots[:, 0] = 0                                                   # the slave
+            slots = np.zeros(stencil.shape, int)                              # window slots: the slave 0,
+            slots[:, 1:] = 1 + master_of[stencil[:, 1:]] - self._start[active][:, None]  # its masters after
             k = stencil.shape[1]
             idx = (3 * slots[:, :, None] + np.arange(2)).reshape(len(active), 2 * k)
             # a mirrored control point repeats a node: its blocks add

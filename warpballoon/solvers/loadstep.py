@@ -5,8 +5,8 @@ under volume control, or the displacement of the moving colliders (m) under disp
 control, where the pressure follows from an enclosed gas (or stays at the starting
 pressure).  With friction or exact contact, each converged step updates the contact
 history (anchors, stick/slip, multipliers) and is solved again until that update changes
-nothing (at most ``max_lag`` passes, counted in ``State.extra["contact_passes"]``).  A secant predictor from the last two converged steps gives each
-solve its starting point.  A step that fails is split in halves, at most ``max_cutbacks``
+nothing (at most ``max_lag`` passes, counted in ``State.extra["contact_passes"]``).  A
+secant predictor from the last two converged steps gives each solve its starting point.  A step that fails is split in halves, at most ``max_cutbacks``
 times; the sub-steps are not recorded, only the scheduled loads are.
 """
 
@@ -26,6 +26,7 @@ SOLVERS = {"newton": newton_solve, "fire": fire_solve}
 STALL_VOLUME_CHANGE = 1e-3  # a failed pressure increment predicted to change the volume less is a stall
 SOFT_CONTACT = 0.01   # penalty scale of the first pass into first contact (see Stepper.soft_start)
 SOFT_CONTACT_TOL = 1e-3  # its tolerance: it only has to find the contact set
+MAX_LAG, MAX_LAG_EXACT = 8, 25  # passes a step may take; exact contact's multipliers may need more
 
 
 class StepFailed(RuntimeError):
@@ -144,8 +145,10 @@ class Stepper:
         return state.volume < floor
 
     def solve(self, state: State, control: Control) -> tuple[State, bool]:
-        """Solve ``control`` from ``state``; with history-dependent terms (friction) commit
-        and re-solve until the history is a fixed point (at most ``max_lag`` passes)."""
+        """Solve ``control`` from ``state``; with history-dependent terms (friction, exact
+        contact) commit and re-solve until the history is a fixed point (at most
+        ``max_lag`` passes; a step whose history does not settle fails with
+        ``extra["history_unsettled"]``, its last change)."""
         new, iterations, fallbacks = self._posed(state, control.load), 0, 0
         for passes in range(1, max(1, self.max_lag) + 1):
             new, ok, fb = self._once(new, control)
@@ -165,6 +168,7 @@ class Stepper:
                 return new, True
             new.history = self.model.repass(new.history, used)
         new.residual = np.inf
+        new.extra["history_unsettled"] = change
         return new, False
 
 
@@ -235,7 +239,7 @@ def _predict(model: Model, prev: list[State], load: float) -> State | None:
 
 
 def continuation(model: Model, state: State, control: str, loads, *, solver: str = "newton",
-                 tol: float | None = None, max_cutbacks: int = 6, gas=None, max_lag: int = 8,
+                 tol: float | None = None, max_cutbacks: int = 6, gas=None, max_lag: int | None = None,
                  lag_tol: float = 1e-3, relax_iter: int = 0, linear_solver: str = "auto", max_iter: int = 60,
                  on_step: Callable[[int, State], None] | None = None, record: dict | None = None
                  ) -> list[State]:
@@ -246,7 +250,9 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
     retried from a FIRE relaxation of at most that many iterations (its iterations are
     counted, and each step records ``fire_fallbacks`` in ``state.extra``).
 
-    ``max_iter``: Newton iterations per solve before it counts as failed.
+    ``max_iter``: Newton iterations per solve before it counts as failed.  ``max_lag``:
+    solves per step while a history settles (default :data:`MAX_LAG`, :data:`MAX_LAG_EXACT`
+    with an augmented-Lagrangian contact term).
 
     ``gas`` (a charged :class:`~warpballoon.loads.GasLaw`) closes displacement control;
     without it the pressure stays at ``state.pressure``.  ``linear_solver`` names the
@@ -269,6 +275,8 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
     if gas is not None and control != "displacement":
         raise ValueError("an enclosed gas sets the pressure itself: use it with displacement control")
     tol = tol if tol is not None else (1e-8 if solver == "newton" else 1e-4)
+    if max_lag is None:
+        max_lag = MAX_LAG_EXACT if any(t.augmented for t in model.contact_terms()) else MAX_LAG
     stepper = Stepper(model, solver, tol, relax_iter if control != "displacement" else 0,
                       linear_solver, max_lag, lag_tol, max_iter)
     # a free membrane (no contact term) inflated from its stress-free shape never holds a
@@ -348,6 +356,12 @@ def _walk(model, state, control, loads, stepper, gas, max_cutbacks, on_step, tot
                 pending.pop()
                 continue
             cutbacks += 1
+            if cutbacks > max_cutbacks and new.extra.get("history_unsettled") is not None:
+                raise StepFailed(
+                    f"step {k}: load {load:.6g}: the contact history (friction anchors, exact-contact multipliers) did "
+                    f"not settle in {stepper.max_lag} solves of the step after {max_cutbacks} cutbacks (its last "
+                    f"change measure {new.extra['history_unsettled']:.3g}, settled at <= {stepper.lag_tol:g}); with "
+                    f"contact=augmented loosen contact_tolerance or stiffen the penalty (a smaller penetration)")
             if cutbacks > max_cutbacks:
                 slope = current.extra.get("dvolume_dpressure")
                 # over the whole increment still to go (the last halved sub-step would bias a
