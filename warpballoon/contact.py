@@ -526,6 +526,18 @@ class ContactTerm(ContactTermBase):
         self.add_forces(xw, f, e, control, history, reported=int(self.augmented))
         return f.numpy()[self.nodes_np]
 
+    def normal_forces(self, x: np.ndarray, gaps: np.ndarray, load: float = 0.0,
+                      history: ContactHistory | None = None) -> np.ndarray:
+        """The normal force (N) on each contact node from its gaps: the multiplier
+        (augmented), the wall's pressure times the lagged area, or the penalty k·⟨−g⟩."""
+        history = self.initial_history(x, Control()) if history is None else history
+        if self.augmented:
+            return np.asarray(history.multiplier, float)
+        depth = np.maximum(-gaps, 0.0)
+        if self.wall is not None:
+            return np.where(depth > 0.0, history.k * self.wall.pressure_at(depth), 0.0)
+        return history.k * depth
+
     def stick_drift(self, x: np.ndarray, load: float, history: ContactHistory) -> float:
         """Largest tangential distance (m) of a sticking node from its anchor."""
         stick = history.status == STICK

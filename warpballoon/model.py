@@ -213,6 +213,13 @@ class ContactTermBase(Term):
         """(contact nodes, their signed gaps (m)) at positions x (see :meth:`gaps`)."""
         return self.contact_nodes, self.gaps(x, load)[0]
 
+    def normal_forces(self, x: np.ndarray, gaps: np.ndarray, load: float = 0.0, history=None) -> np.ndarray:
+        """The normal contact force (N, pushing the node off) on each contact node at
+        positions x, whose :meth:`gaps` are ``gaps``, with ``history``.  Default: the
+        nodal forces along the normals; a term may read them from the gaps directly."""
+        f = self.nodal_forces(x, Control(load=load), history)[:len(self.contact_nodes)]
+        return np.sum(f * self.gaps(x, load)[1], axis=1)
+
     def in_contact(self, x: np.ndarray, load: float = 0.0, history=None) -> np.ndarray:
         """Which contact nodes touch at positions x: a negative gap under a penalty, a
         positive multiplier of ``history`` under augmented enforcement."""

@@ -305,6 +305,13 @@ class SegmentContactTerm(ContactTermBase):
         positions x; ``load`` is ignored."""
         return self.slaves, self.pairs(x)[1] - self.offsets(x)
 
+    def normal_forces(self, x: np.ndarray, gaps: np.ndarray, load: float = 0.0, history=None) -> np.ndarray:
+        """The normal force (N) on each slave from its gaps (:meth:`node_gaps`): the
+        multiplier (augmented), else the penalty k A ⟨−g⟩."""
+        if self.augmented and history is not None:
+            return np.asarray(history.multiplier, float)
+        return self.stiffness * self.areas * np.maximum(-gaps, 0.0)
+
     def offsets(self, x: np.ndarray) -> np.ndarray:
         """Half the current thickness h = H A₀/A at each slave (m; zeros without an offset)."""
         if self.offset_mesh is None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import observables as obs
-from .model import Control, Model, State
+from .model import Model, State
 
 NEAR_CONTACT_GAPS = (1e-8, 1e-7, 1e-6)  # m: the near_contact_fraction_* columns (10 nm, 100 nm, 1 µm)
 
@@ -20,8 +20,11 @@ NEAR_CONTACT_GAPS = (1e-8, 1e-7, 1e-6)  # m: the near_contact_fraction_* columns
 def nodal_gaps(model: Model, contact, x: np.ndarray) -> np.ndarray:
     """Signed gap (m) of every node to the lumen (``contact.node_gaps``); inf for nodes
     that are not contact nodes."""
+    return _spread(model, *contact.node_gaps(x))
+
+
+def _spread(model: Model, nodes: np.ndarray, values: np.ndarray) -> np.ndarray:
     gap = np.full(model.n_nodes, np.inf)
-    nodes, values = contact.node_gaps(x)
     # a contact node beyond the term's reach (gap inf) reads as 1 m away: a finite level set
     # keeps the contact area of a triangle with nodes on both sides finite
     gap[nodes] = np.minimum(values, 1.0)
@@ -40,11 +43,10 @@ def nodal_contact(model: Model, contact, state: State) -> tuple[np.ndarray, np.n
     multipliers alternate from node to node (e.g. 774, 232, 766, 155 Pa over four nodes that
     all lie on the lumen within 0.2 nm, at 1330 Pa in seed 001's default lumen), and half
     the local pressure would count every other node as free."""
-    gap = nodal_gaps(model, contact, state.x)
-    balloon, nodes = model.body(), contact.contact_nodes
-    forces = contact.nodal_forces(state.x, Control(pressure=state.pressure, load=state.load),
-                                  state.history.get(contact.name))[:len(nodes)]
-    normal = np.sum(forces * contact.gaps(state.x, state.load)[1], axis=1)
+    nodes, values = contact.node_gaps(state.x, state.load)
+    gap = _spread(model, nodes, values)
+    balloon = model.body()
+    normal = contact.normal_forces(state.x, values, state.load, state.history.get(contact.name))
     pressure = np.zeros(model.n_nodes)
     pressure[nodes] = obs.nodal_traction(balloon.mesh, state.x[balloon.nodes], nodes, normal)[nodes]
     level = -gap
