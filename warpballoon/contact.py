@@ -361,11 +361,7 @@ class ContactTerm(ContactTermBase):
             if touching.any():
                 changed = float(np.max(np.abs(area - k)[touching]) / np.max(area[touching]))
             h["k"] = k = area
-        if self.augmented:
-            fn = force
-        else:
-            fn = np.where(touching, -k * d, 0.0) if self.wall is None else \
-                np.where(touching, k * self.wall.pressure_at(np.maximum(-d, 0.0)), 0.0)
+        fn = force if self.augmented else self._penalty_forces(d, k)
         if self.friction > 0:
             body = p - offset
             new = touching & (h["anchored"] == 0)
@@ -531,12 +527,13 @@ class ContactTerm(ContactTermBase):
         """The normal force (N) on each contact node from its gaps: the multiplier
         (augmented), the wall's pressure times the lagged area, or the penalty k·⟨−g⟩."""
         history = self.initial_history(x, Control()) if history is None else history
-        if self.augmented:
-            return np.asarray(history.multiplier, float)
-        depth = np.maximum(-gaps, 0.0)
-        if self.wall is not None:
-            return np.where(depth > 0.0, history.k * self.wall.pressure_at(depth), 0.0)
-        return history.k * depth
+        return np.asarray(history.multiplier, float) if self.augmented else self._penalty_forces(gaps, history.k)
+
+    def _penalty_forces(self, d: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Normal force (N) of the penalty or the wall law at gaps d with nodal k."""
+        if self.wall is None:
+            return np.where(d < 0.0, -k * d, 0.0)
+        return np.where(d < 0.0, k * self.wall.pressure_at(np.maximum(-d, 0.0)), 0.0)
 
     def stick_drift(self, x: np.ndarray, load: float, history: ContactHistory) -> float:
         """Largest tangential distance (m) of a sticking node from its anchor."""

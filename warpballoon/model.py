@@ -178,7 +178,7 @@ class ContactTermBase(Term):
     scenes read any of them alike.  SI units: m, N.
 
     Required: :attr:`contact_nodes`, :meth:`gaps`, :attr:`force_nodes`,
-    :meth:`nodal_forces`.  :meth:`node_gaps` and :meth:`initial_penetration` follow from
+    :meth:`nodal_forces`, :meth:`normal_forces`.  :meth:`node_gaps` and :meth:`initial_penetration` follow from
     them (a term may override either).  All node numbers are global (the Model's)."""
 
     @property
@@ -213,12 +213,11 @@ class ContactTermBase(Term):
         """(contact nodes, their signed gaps (m)) at positions x (see :meth:`gaps`)."""
         return self.contact_nodes, self.gaps(x, load)[0]
 
+    @abc.abstractmethod
     def normal_forces(self, x: np.ndarray, gaps: np.ndarray, load: float = 0.0, history=None) -> np.ndarray:
         """The normal contact force (N, pushing the node off) on each contact node at
-        positions x, whose :meth:`gaps` are ``gaps``, with ``history``.  Default: the
-        nodal forces along the normals; a term may read them from the gaps directly."""
-        f = self.nodal_forces(x, Control(load=load), history)[:len(self.contact_nodes)]
-        return np.sum(f * self.gaps(x, load)[1], axis=1)
+        positions x, whose :meth:`gaps` are ``gaps``, with ``history`` (read from the
+        gaps and the multipliers, without evaluating the forces again)."""
 
     def in_contact(self, x: np.ndarray, load: float = 0.0, history=None) -> np.ndarray:
         """Which contact nodes touch at positions x: a negative gap under a penalty, a

@@ -45,14 +45,14 @@ def nodal_contact(model: Model, contact, state: State) -> tuple[np.ndarray, np.n
     the local pressure would count every other node as free."""
     nodes, values = contact.node_gaps(state.x, state.load)
     gap = _spread(model, nodes, values)
-    balloon = model.body()
-    normal = contact.normal_forces(state.x, values, state.load, state.history.get(contact.name))
+    balloon, history = model.body(), state.history.get(contact.name)
+    normal = contact.normal_forces(state.x, values, state.load, history)
     pressure = np.zeros(model.n_nodes)
     pressure[nodes] = obs.nodal_traction(balloon.mesh, state.x[balloon.nodes], nodes, normal)[nodes]
     level = -gap
     if contact.augmented:
         touching = np.zeros(model.n_nodes, bool)
-        touching[nodes] = contact.in_contact(state.x, state.load, state.history.get(contact.name))
+        touching[nodes] = contact.in_contact(state.x, state.load, history)
         level = np.where(touching, 1.0, -1.0)
     return gap, level, pressure
 
