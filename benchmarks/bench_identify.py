@@ -18,7 +18,8 @@ import time
 
 import numpy as np
 
-from warpballoon.identify import Measurement, fit
+from warpballoon.identify import fit
+from warpballoon.measurement import Measurement
 from warpballoon.scene import quiet_start, resolve
 from warpballoon.scenes import catheter_wrinkled_lumen as sc
 
@@ -47,7 +48,7 @@ def main() -> None:
     sc.simulate_sensors(p, pressures, FIT)
     gradient_s = time.perf_counter() - t
     cols = sc.sensor_columns(p)
-    meas = Measurement(pressures, data["strains"], data["contacts"], tuple(cols[0]), tuple(cols[1]))
+    meas = Measurement("pressure_Pa", pressures, data["strains"], tuple(cols[0]), data["contacts"], tuple(cols[1]))
     truth = {n: sc.parameter_value(p, n) for n in FIT}
     bounds = {n: sc.FIT_PARAMETERS[n](p) for n in FIT}
 

@@ -23,24 +23,25 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from warpballoon import observables as obs
 from warpballoon.bending import bending_forces_kernel
-from warpballoon.colliders import Plane, query_kernel
-from warpballoon.contact import SLIP, STICK, TANGENTIAL_PENALTY, ContactTerm, contact_forces_kernel
+from warpballoon.colliders import query_kernel
+from warpballoon.contact import SLIP, STICK, TANGENTIAL_PENALTY, contact_forces_kernel
 from warpballoon.io import Recorder
-from warpballoon.loads import AmbientGas
 from warpballoon.materials import make_material
-from warpballoon.model import Control, Model
+from warpballoon.model import Control
 from warpballoon.plots import render_surface
 from warpballoon.reference import PlatesReferences
 from warpballoon.cli import script_main
-from warpballoon.scene import CONTACT_PARAMETERS, Param, contact_enforcement, length, one_of, positive
-from warpballoon.setups import inflation, sphere_model
+from warpballoon.scene import CONTACT_PARAMETERS, Param, length, one_of, positive
+from warpballoon.setups import inflation
 from warpballoon.solvers.loadstep import StepFailed, continuation
 from warpballoon.studies import seed000
 from warpballoon.studies.seed000 import profile_displacements, schedule
+# FIT_PARAMETERS … simulate_data are the identification hooks the scene declares (warpballoon.protocol)
+from warpballoon.studies.squeeze import (FIT_PARAMETERS, check_identification, data_columns,  # noqa: F401
+                                         parameter_value, preinflate, simulate_data, squeeze)
 
 NAME = "balloon_between_plates"
 COUNTS = ("fire_fallbacks", "predictor_discarded", "cutbacks", "contact_passes")  # per step, from State.extra
@@ -140,41 +141,12 @@ def size_estimate(p: dict) -> dict:
     return {"nodes": nodes, "triangles": p["n"] ** 2, "node_steps": nodes * steps}
 
 
-def balloon_model(p: dict, mat, extra_terms=()) -> Model:
-    """The octant balloon of the parameters, with ``extra_terms`` (the plate contact)."""
-    return sphere_model(p["radius"], p["thickness"], mat, p["n"], octants=1,
-                        tension_field=p["membrane_law"] == "tension_field", bending=p["bending"],
-                        pole_grading=p["pole_grading"], extra_terms=extra_terms)
-
-
-def preinflate(p: dict, record: dict | None = None, progress: bool = False):
-    """The free balloon at the stretch before contact, under volume control (octant model)."""
-    mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
-    model = balloon_model(p, mat)
-    st = model.initial_state()
-    loads = st.volume * np.linspace(1.0, p["stretch"], p["preinflation_steps"] + 1)[1:] ** 3
-    loads[-1] = st.volume * p["stretch"] ** 3
-    with tqdm(total=len(loads), desc=f"{NAME} pre-inflation", disable=not progress, leave=False) as bar:
-        st = continuation(model, st, "volume", loads, record=record, on_step=lambda k, s: bar.update(1))[-1]
-    return mat, model, st
-
-
 def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progress: bool) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     solver_records = {"preinflation": {}, "squeeze": {}}
-    mat, free_model, st = preinflate(p, solver_records["preinflation"], progress)
-    mesh = free_model.mesh
-    z_pole = float(st.x[:, 2].max())  # first touch
-    plate = Plane((0.0, 0.0, z_pole + p["plate_start_gap"]), (0.0, 0.0, -1.0))
-    size = obs.mean_edge_length(mesh, st.x)
-    allowed = p["penetration"] * size
-    contact = ContactTerm(mesh, plate, friction=mu, tangential_penalty=p["tangential_penalty"],
-                          **contact_enforcement(p, size)).calibrated(st.x, st.pressure, allowed)
-    model = balloon_model(p, mat, [contact])
-    st.load = 0.0  # the load parameter is now the plate displacement
-    st.history = model.initial_history(st.x, Control(pressure=st.pressure), st.history)
-    gas = None if p["gas"] == "constant" else AmbientGas(p["gas"], p["gamma"], p["ambient_pressure"]).charge(
-        st.pressure, st.volume)
+    sq = squeeze(p, mu, solver_records["preinflation"], progress)
+    mat, model, contact, plate, st, gas = sq.material, sq.model, sq.contact, sq.plate, sq.state, sq.gas
+    mesh, z_pole, allowed = model.mesh, sq.z_pole, sq.allowed
     invariant = (lambda s: gas.invariant(s.pressure, s.volume)) if gas else (lambda s: s.pressure)
     invariant0 = invariant(st)
     profiles, before, r0 = {}, [None, 0.0], p["radius"]  # the previous step's contact history, displacement

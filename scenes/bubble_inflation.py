@@ -25,9 +25,12 @@ from warpballoon.io import ObservablesCSV, Recorder
 from warpballoon.materials import Material, make_material
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference.clamped_disk import DiskCurve
-from warpballoon.studies.seed002 import (DYNAMIC, DynamicFigures, cases, check_cases, check_dynamic, check_used,
-                                         compare_quasi_static, dynamic_inflation, dynamic_report, dynamic_summary,
-                                         quasi_static_report, values_of)
+# FIT_PARAMETERS … simulate_data are the identification hooks the scene declares (warpballoon.protocol)
+from warpballoon.studies.seed002 import (DYNAMIC, FIT_PARAMETERS, DynamicFigures, cases, check_cases,  # noqa: F401
+                                         check_dynamic, check_identification, check_used, compare_quasi_static,
+                                         data_columns, dynamic_inflation, dynamic_report, dynamic_summary,
+                                         parameter_value, quasi_static_report, simulate_data, values_of,
+                                         with_parameters)
 from warpballoon.cli import script_main
 from warpballoon.scene import Param, length, positive
 from warpballoon.setups import clamped_disk_model, dome_guess, inflation

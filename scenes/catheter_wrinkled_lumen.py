@@ -43,8 +43,9 @@ from warpballoon.studies import seed001
 # of these names, FIT_PARAMETERS … sweep_report are the hooks the scene declares (warpballoon.protocol)
 from warpballoon.studies.seed001 import (CONTINUUM_NEWTON_ITER, FIT_PARAMETERS, TISSUE_CONSTANTS,  # noqa: F401
                                          LumenSteps, balloon_radius, check_identification, continuum_results,
-                                         estimates, figures, parameter_value, prestretched, report_lines, run_free,
-                                         sector_elements, sensor_columns, start_guess, sweep_report)
+                                         data_columns, data_parameters, estimates, figures, parameter_value,
+                                         prestretched, report_lines, run_free, sector_elements, sensor_columns,
+                                         start_guess, sweep_report)
 
 NAME = "catheter_wrinkled_lumen"
 DESCRIPTION = "PDMS balloon catheter inflated 0-15 kPa in a wrinkled lumen: CCF, BAF (seed 001)"
@@ -205,6 +206,7 @@ def build(p: dict):
 
 # the identification hooks that rebuild the scene at perturbed parameters
 simulate_sensors = partial(seed001.simulate_sensors, build)
+simulate_data = partial(seed001.simulate_data, build)
 lumped_identification = partial(seed001.lumped_identification, build)
 
 

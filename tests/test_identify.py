@@ -8,7 +8,7 @@ import pytest
 
 import warpballoon.scenes.catheter_wrinkled_lumen as sc
 from warpballoon.cli import main
-from warpballoon.identify import Measurement, add_noise, read_sensors
+from warpballoon.measurement import Measurement, add_noise, read_data
 from warpballoon.materials import URETHRA_WALLS
 from warpballoon.scene import BadInput, resolve
 from warpballoon.studies.seed001 import sector_elements, tissue_wall
@@ -126,16 +126,21 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys, monkeypatch, case
 
 
 def test_noise_is_seeded_and_leaves_the_reference_row():
-    meas = Measurement(np.array([0.0, 100.0, 200.0]), np.zeros((3, 2)), np.zeros((3, 1)), ("a", "b"), ("c",))
+    meas = Measurement("pressure_Pa", np.array([0.0, 100.0, 200.0]), np.zeros((3, 2)), ("a", "b"), np.zeros((3, 1)),
+                       ("c",))
     one, two = add_noise(meas, 0.01, 3), add_noise(meas, 0.01, 3)
-    assert np.array_equal(one.strains, two.strains) and np.all(one.strains[0] == 0.0)
-    assert 0.001 < np.std(one.strains[1:]) < 0.05
+    assert np.array_equal(one.values, two.values) and np.all(one.values[0] == 0.0)
+    assert 0.001 < np.std(one.values[1:]) < 0.05
+    ones = Measurement("pole_height_m", np.array([0.0, 0.01, 0.02]), np.array([[0.0], [100.0], [200.0]]),
+                       ("pressure_Pa",), np.zeros((3, 0)), ())
+    rel = add_noise(ones, 0.01, 3, "relative")
+    assert rel.values[0, 0] == 0.0 and np.all(np.abs(rel.values[1:, 0] / ones.values[1:, 0] - 1.0) < 0.05)
 
 
 def test_identify_recovers_the_dense_layer_stiffness_from_a_scene_run(tmp_path, data, capsys):
     """Synthetic sensors from the scene itself; tissue_c from half its value through the
     command line, with its files and a standard error that covers the truth."""
-    meas = read_sensors(data / "sensors.csv", *sc.sensor_columns(coarse()))
+    meas = read_data(data / "sensors.csv", sc.data_columns(coarse()))
     assert meas.loaded.sum() == 4
     out = tmp_path / "fit"
     true_c = URETHRA_WALLS["average"].dense.c
@@ -148,7 +153,7 @@ def test_identify_recovers_the_dense_layer_stiffness_from_a_scene_run(tmp_path, 
     assert abs(c["value"] / true_c - 1.0) < 1e-4
     assert rec["reference_parameters"]["tissue_c"] == true_c
     assert rec["forward_runs"] >= 2 and rec["rms_misfit"] < 1e-6
-    for f in ("fit.png", "fitted_sensors.csv", "progress.log", "lumped_estimates.csv", "summary.json"):
+    for f in ("fit.png", "fitted_data.csv", "progress.log", "lumped_estimates.csv", "summary.json"):
         assert (out / f).exists(), f
     assert json.loads((out / "summary.json").read_text())["status"] == "ok"
     # rerun into the same folder is refused (exit 2) unless --overwrite
@@ -160,7 +165,7 @@ def test_identify_recovers_the_dense_layer_stiffness_from_a_scene_run(tmp_path, 
 def test_read_sensors_rejects_a_file_without_loaded_rows(tmp_path):
     p = coarse()
     with pytest.raises(BadInput, match="at least 2"):
-        read_sensors(_write_sensors(tmp_path / "s.csv", p, [0.0]), *sc.sensor_columns(p))
+        read_data(_write_sensors(tmp_path / "s.csv", p, [0.0]), sc.data_columns(p))
 
 
 def test_a_fit_cut_off_by_max_runs_says_not_converged_and_keeps_its_best_point(tmp_path, data, capsys):
@@ -178,7 +183,7 @@ def test_a_fit_cut_off_by_max_runs_says_not_converged_and_keeps_its_best_point(t
     assert 0.5 * true_c < rec["parameters"]["tissue_c"]["value"]  # a step was taken towards the truth
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "not_converged"
-    assert {"identified.json", "fit.png", "fitted_sensors.csv", "progress.log"} <= set(summary["run"]["files"])
+    assert {"identified.json", "fit.png", "fitted_data.csv", "progress.log"} <= set(summary["run"]["files"])
 
 
 @pytest.mark.slow
@@ -257,18 +262,18 @@ def test_a_scene_without_the_optional_check_identification_hook_is_identified(tm
     from warpballoon.protocol import check_scene
     from warpballoon.scene import Param
 
-    def simulate_sensors(p, pressures, fit=()):
-        pr = np.asarray(pressures, float)
-        strains = (p["x"] * pr / 1e4)[:, None]
-        return {"strains": strains, "jacobian": (pr / 1e4)[:, None, None], "contacts": np.zeros((len(pr), 0)),
-                "columns": ["s_strain"]}
+    from warpballoon.protocol import DataColumns
+
+    def simulate_data(p, meas, fit=()):
+        pr = meas.abscissa
+        return {"values": (p["x"] * pr / 1e4)[:, None], "jacobian": (pr / 1e4)[:, None, None]}
 
     scene = types.SimpleNamespace(
         NAME="linear", DESCRIPTION="strain proportional to pressure",
         PARAMETERS=[Param("x", 1.0, "-", "the factor"), Param("max_pressure", 1e3, "Pa", "last pressure")],
         check=lambda p: None, run=lambda p, out, progress=True: {}, FIT_PARAMETERS={"x": lambda p: (0.0, np.inf)},
-        parameter_value=lambda p, name: p[name], sensor_columns=lambda p: (["s_strain"], []),
-        simulate_sensors=simulate_sensors)
+        parameter_value=lambda p, name: p[name], data_columns=lambda p: DataColumns("pressure_Pa", ("s_strain",)),
+        simulate_data=simulate_data)
     check_scene(scene)
     sensors = tmp_path / "sensors.csv"
     sensors.write_text("pressure_Pa,s_strain\n0,0\n500,0.125\n1000,0.25\n")

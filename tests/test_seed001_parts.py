@@ -68,10 +68,10 @@ def test_the_studies_import_no_scene():
 
 def test_the_scene_declares_every_hook_it_takes_from_the_study():
     assert protocol.hooks(cwl) == ["kernels", "size_estimate", "build", "sweep_report", "FIT_PARAMETERS",
-                                   "parameter_value", "sensor_columns", "simulate_sensors", "check_identification",
-                                   "lumped_identification"]
+                                   "parameter_value", "data_columns", "simulate_data", "check_identification",
+                                   "data_parameters", "lumped_identification"]
     assert cwl.sweep_report is seed001.sweep_report and cwl.FIT_PARAMETERS is seed001.FIT_PARAMETERS
-    assert cwl.simulate_sensors.func is seed001.simulate_sensors and cwl.simulate_sensors.args == (cwl.build,)
+    assert cwl.simulate_data.func is seed001.simulate_data and cwl.simulate_data.args == (cwl.build,)
 
 
 def test_an_impossible_wrinkle_depth_estimate_is_withheld_with_its_reason(tmp_path):

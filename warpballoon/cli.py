@@ -253,11 +253,15 @@ def main(argv=None) -> int:
     w.add_argument("--allow-large", action="store_true",
                    help="run even when a run's estimated memory or time exceeds the limits")
     _progress_and_verbose(w, quiet)
-    i = _command(sub, "identify", "fit scene parameters to measured sensor readings",
-                 "Fit continuous scene parameters to a sensors.csv (Gauss-Newton / Levenberg-Marquardt with exact "
+    i = _command(sub, "identify", "fit scene parameters to measured data",
+                 "Fit continuous scene parameters to a data file: the catheter's sensors.csv, the bubble's pressure "
+                 "against pole height, the plates' force and pressure against travel (Gauss-Newton / "
+                 "Levenberg-Marquardt with exact "
                  "path gradients), optionally enumerating a discrete one.")
     i.add_argument("scene", metavar="SCENE", help="one of: " + ", ".join(scenes.names()))
-    i.add_argument("--sensors", required=True, metavar="FILE", help="sensors.csv as the scene writes it")
+    i.add_argument("--data", "--sensors", dest="data", required=True, metavar="FILE",
+                   help="the measured readings, a CSV with the columns the scene reads (the catheter: sensors.csv as "
+                        "it writes it; the others: their observables.csv columns)")
     i.add_argument("--fit", required=True, metavar="NAME1,NAME2,...", help="continuous parameters to fit; "
                    "their starting values are the scene's (or --set NAME=VALUE)")
     i.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -269,13 +273,22 @@ def main(argv=None) -> int:
     i.add_argument("--scan", default=None, metavar="NAME=LOW:HIGH:N",
                    help="profile a fitted parameter first (the others fitted at N geometric values), then fit all "
                         "from the best: for a misfit with several minima")
-    i.add_argument("--noise", type=float, default=0.0, metavar="STRAIN",
-                   help="add seeded Gaussian noise of this standard deviation to the measured strains (synthetic "
+    i.add_argument("--starts", type=int, default=1, metavar="K",
+                   help="fit from K starts drawn in the bounds (Latin hypercube), on Dask; every distinct minimum "
+                        "is reported")
+    i.add_argument("--profile", action="append", default=[], metavar="NAME",
+                   help="after the fit, the misfit along this fitted parameter with the others refitted, on Dask")
+    i.add_argument("--sigma", action="append", default=[], metavar="COLUMN=VALUE",
+                   help="the noise of a fitted column in its unit: its residuals are divided by it (default: 1 for "
+                        "strains, the column's largest value otherwise)")
+    i.add_argument("--noise", type=float, default=0.0, metavar="SIGMA",
+                   help="add seeded Gaussian noise to the measured values: a strain for the catheter, a fraction "
+                        "of each reading for the other scenes (synthetic "
                         "studies)")
     i.add_argument("--seed", type=int, default=0, help="seed of --noise")
     i.add_argument("--max-runs", type=int, default=40, help="most forward runs of one fit")
     i.add_argument("--workers", type=int, default=2,
-                   help="local single-threaded worker processes (--enumerate, --scan)")
+                   help="local single-threaded worker processes (--enumerate, --scan, --starts, --profile)")
     add_cluster_arguments(i)
     i.add_argument("--allow-large", action="store_true",
                    help="fit even when a forward run's estimated memory or time exceeds the limits")
@@ -349,16 +362,17 @@ def _identify(a) -> int:
     if a.max_runs < 2 or a.seed < 0:
         raise BadInput("--max-runs must be >= 2 and --seed >= 0")
     try:
-        record = identify(load_scene(a.scene), a.sensors, a.fit, a.set, a.out, a.bounds, a.enumerate, a.noise,
+        record = identify(load_scene(a.scene), a.data, a.fit, a.set, a.out, a.bounds, a.enumerate, a.noise,
                           a.seed, a.workers, a.scheduler, a.overwrite, not a.no_progress, a.max_runs, a.scan,
-                          a.scheduler_file, allow_large=a.allow_large)
+                          a.scheduler_file, allow_large=a.allow_large, starts=a.starts, profiles=a.profile,
+                          sigmas=a.sigma)
     except BadInput:
         raise
     except Exception as exc:  # the run started: its folder says what happened
         print(f"error: identification failed: {type(exc).__name__}: {exc} (see {a.out}/summary.json)",
               file=sys.stderr)
         return 1
-    print(f"identified.json, fit.png and fitted_sensors.csv written to {a.out}")
+    print(f"identified.json, fit.png and fitted_data.csv written to {a.out}")
     return 0 if record["converged"] else 1
 
 

@@ -316,6 +316,12 @@ class ContactTerm(ContactTermBase):
         return term
 
     # ---- history (anchors, lagged normal force, stick/slip) -------------------------
+    def path_dependent(self) -> bool:
+        """Frictionless penalty contact on a rigid collider keeps only bookkeeping in its
+        history (the touch-down predictor's gaps): its equilibrium is the load's alone.
+        Friction's anchors, the multipliers and a compliant wall's lagged areas are not."""
+        return self.friction > 0 or self.augmented or self.wall is not None
+
     def initial_history(self, x: np.ndarray, control) -> ContactHistory:
         m = len(self.nodes_np)
         return ContactHistory(k=self.k_np.copy(), anchored=np.zeros(m, np.int32), anchor=np.zeros((m, 3)),

@@ -1,124 +1,49 @@
-"""Reverse identification: scene parameters from a balloon's sensor readings (seed 001's
-"reverse identification of the tissue shape and stiffness based on predefined sensor
-layouts").  SI units; strains are dimensionless.
+"""Identification: scene parameters from measured readings — the catheter's sensor
+strains (seed 001's "reverse identification of the tissue shape and stiffness based on
+predefined sensor layouts"), the bubble test's pressure against pole height (seed 002),
+the pressed balloon's force and pressure against plate travel (seed 000).  SI units.
 
-The measured ``sensors.csv`` (as a scene writes it: ``pressure_Pa``, the perimeter strain,
-the arc sensors' strains and contact flags per load step) fixes the pressure schedule.
-A scene that supports identification provides ``FIT_PARAMETERS`` (name → physical range),
-``parameter_value(p, name)``, ``sensor_columns(p)``, ``check_identification(p)`` and ``simulate_sensors(p, pressures,
-fit)`` (strains and their exact path derivatives, :mod:`warpballoon.sensitivity`).  The
-fit minimises ½‖s(θ) − s_meas‖² over the strain readings of every loaded step (the contact
-flags are reported, not fitted: they are not differentiable) by the trust-region
-reflective Gauss–Newton / Levenberg–Marquardt method of ``scipy.optimize.least_squares``
-with bounds, in the logarithms of the parameters over their starting values.  Standard errors come from
-the Gauss–Newton covariance s²(JᵀJ)⁻¹ at the optimum, with the noise level s² = SSR/(N − k)
-estimated from the residuals.  Discrete parameters (``wrinkles``) are enumerated: every
-candidate is fitted, on Dask like a sweep, and the smallest misfit wins.
+A scene that supports identification declares, in :mod:`warpballoon.protocol`,
+``FIT_PARAMETERS`` (name → physical range), ``parameter_value(p, name)``,
+``data_columns(p)`` (what a data file holds: :class:`~warpballoon.protocol.DataColumns`)
+and ``simulate_data(p, meas, fit)``: the fitted columns at the data's own abscissae and
+their exact path derivatives (:mod:`warpballoon.sensitivity`; a run whose steps are not
+the data's abscissae is read through :func:`warpballoon.measurement.curve_at`).  The fit
+minimises ½ Σ ((y_sim − y_meas)/σ_c)² over the loaded rows, σ_c each column's scale
+(:func:`~warpballoon.measurement.residual_scales`), by the trust-region reflective
+Gauss–Newton / Levenberg–Marquardt method of ``scipy.optimize.least_squares`` with
+bounds, in the logarithms of the parameters over their starting values.  Standard errors
+come from the Gauss–Newton covariance s²(JᵀJ)⁻¹ at the optimum, with s² = SSR/(N − k)
+estimated from the scaled residuals; the record gives the correlations, the condition
+number of JᵀJ (in those logarithms) and a warning for every pair correlated above
+:data:`CORRELATED`.
 
 The misfit need not have one minimum: the lumen's wrinkle amplitude and the tissue's
 stiffnesses trade off (a deeper fold in a stiffer matrix with softer fibres), and from
-twice the true amplitude a local method stalls in a second valley.  ``--scan
-name=low:high:n`` profiles one parameter first: at n geometrically spaced values the
-others are fitted with it held (on Dask), and the full fit starts from the best.
+twice the true amplitude a local method stalls in a second valley.  Four ways to look
+further, each on Dask like a sweep: ``--starts K`` fits from K Latin-hypercube starts
+and reports every distinct minimum; ``--scan name=low:high:n`` profiles one parameter
+first (the others fitted at each value) and starts the full fit from the best;
+``--enumerate`` fits every candidate of a discrete parameter (``wrinkles``) and keeps the
+smallest misfit; ``--profile name`` draws the misfit along a parameter after the fit.
 """
 
 from __future__ import annotations
 
 import contextlib
-import csv
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from .measurement import Measurement, add_noise, parse_sigmas, read_data, residual_scales
 from .protocol import identifies
 from .scene import BadInput
 
-
-@dataclass(frozen=True)
-class Measurement:
-    """Sensor readings per load step: pressures (S,) Pa, strains (S, m), contacts (S, c)."""
-
-    pressures: np.ndarray
-    strains: np.ndarray
-    contacts: np.ndarray
-    strain_columns: tuple
-    contact_columns: tuple
-
-    @property
-    def loaded(self) -> np.ndarray:
-        """The rows with a pressure above 0 (the 0 Pa reference reads 0 by definition)."""
-        return self.pressures > 0
-
-
-CONTACT_PRESSURE = "_contact_pressure_Pa"  # the ending of a sensor's contact-pressure column
-
-
-def read_sensors(path, strain_columns, contact_columns) -> Measurement:
-    """Read and check a ``sensors.csv``: exactly the columns ``step`` (optional),
-    ``pressure_Pa``, ``strain_columns`` and ``contact_columns`` (the sensors' contact
-    pressures, ``*_contact_pressure_Pa``, which a scene writes beside them, are allowed and
-    not read: the fit does not use them); numbers only, no NaN or inf, pressures ≥ 0 and
-    strictly increasing, contact flags 0 or 1.  Raises BadInput."""
-    path = Path(path)
-    try:
-        with open(path, newline="") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BadInput(f"--sensors {path}: cannot read it ({getattr(exc, 'strerror', None) or exc})") from None
-    if not rows or not rows[0]:
-        raise BadInput(f"--sensors {path} is empty")
-    header = [h.strip() for h in rows[0]]
-    expected = ["pressure_Pa", *strain_columns, *contact_columns]
-    missing = [c for c in expected if c not in header]
-    extra = [c for c in header if c not in expected and c != "step" and not c.endswith(CONTACT_PRESSURE)]
-    if missing or extra or len(set(header)) != len(header):
-        parts = [f"missing {', '.join(missing)}" if missing else "", f"unexpected {', '.join(extra)}" if extra else "",
-                 "repeated column names" if len(set(header)) != len(header) else ""]
-        raise BadInput(f"--sensors {path}: {'; '.join(p for p in parts if p)}. The scene's sensors (sensor_angles) "
-                       f"read the columns [step,] {', '.join(expected)}")
-    body = rows[1:]
-    if len(body) < 2:
-        raise BadInput(f"--sensors {path} has {len(body)} data rows; at least 2 are needed")
-    table = np.empty((len(body), len(header)))
-    for i, r in enumerate(body, start=2):
-        if len(r) != len(header):
-            raise BadInput(f"--sensors {path}, line {i}: {len(r)} values for {len(header)} columns")
-        for j, v in enumerate(r):
-            try:
-                table[i - 2, j] = float(v)
-            except ValueError:
-                raise BadInput(f"--sensors {path}, line {i}, column {header[j]}: {v!r} is not a number") from None
-    bad = ~np.isfinite(table)
-    if bad.any():
-        i, j = np.argwhere(bad)[0]
-        raise BadInput(f"--sensors {path}: {int(bad.sum())} NaN or infinite values, the first at line {i + 2}, "
-                       f"column {header[j]}")
-    col = {h: table[:, k] for k, h in enumerate(header)}
-    p = col["pressure_Pa"]
-    if np.any(p < 0) or np.any(np.diff(p) <= 0):
-        k = int(np.flatnonzero((np.diff(p) <= 0))[0]) + 1 if np.any(np.diff(p) <= 0) else int(np.argmin(p))
-        raise BadInput(f"--sensors {path}: pressure_Pa must be >= 0 and strictly increasing (one row per load step); "
-                       f"line {k + 2} reads {p[k]:g} Pa after {p[k - 1] if k else float('nan'):g} Pa")
-    if not np.any(p > 0):
-        raise BadInput(f"--sensors {path}: no row with a pressure above 0 Pa")
-    contacts = np.column_stack([col[c] for c in contact_columns]) if contact_columns else np.zeros((len(p), 0))
-    if np.any((contacts != 0) & (contacts != 1)):
-        raise BadInput(f"--sensors {path}: contact columns must be 0 or 1")
-    return Measurement(p, np.column_stack([col[c] for c in strain_columns]), contacts, tuple(strain_columns),
-                       tuple(contact_columns))
-
-
-def add_noise(meas: Measurement, sigma: float, seed: int) -> Measurement:
-    """The readings with seeded Gaussian noise of standard deviation ``sigma`` (strain) on
-    every strain of the loaded steps (synthetic studies)."""
-    rng = np.random.default_rng(seed)
-    noisy = meas.strains.copy()
-    noisy[meas.loaded] += sigma * rng.standard_normal(noisy[meas.loaded].shape)
-    return replace(meas, strains=noisy)
+CORRELATED = 0.99  # |correlation| above which two fitted parameters are reported as not separable
 
 
 def parse_fit(text: str, scene) -> list[str]:
@@ -164,21 +89,23 @@ def parse_bounds(specs: list[str], names: list[str], start: dict, ranges: dict) 
 
 
 def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bounds: dict,
-        progress: Callable[[str], None] | None = print, max_nfev: int = 40) -> dict:
-    """Least-squares fit of the strain readings.  ``simulate(values) -> (strains (S, m),
-    jacobian (S, m, k))`` at the parameter values (dict).  Returns the result record (see
-    the module notes) with the fitted strains (S, m) under ``fitted_strains``; a forward
-    run that fails at a trial point makes that point's misfit huge, so the trust region
-    shrinks away from it."""
-    # the unknowns are u = ln(θ/θ₀): the positive parameters span decades, and a factor of
-    # two off is the same distance whichever way and whatever the unit
+        progress: Callable[[str], None] | None = print, max_nfev: int = 40, scales=None) -> dict:
+    """Least-squares fit of the fitted columns.  ``simulate(values) -> (values (S, m),
+    jacobian (S, m, k))`` at the parameter values (dict); each column's residuals are
+    divided by its ``scales`` entry (m,; default 1).  Returns the result record (see the
+    module notes) with the fitted values (S, m) under ``fitted_values``; a forward run that
+    fails at a trial point makes that point's misfit huge, so the trust region shrinks away
+    from it."""
+    # the unknowns are u = ln(θ/θ₀): the parameters span decades, and a factor of two off
+    # is the same distance whichever way and whatever the unit (θ keeps θ₀'s sign)
     theta0 = np.array([start[n] for n in names], float)
     with np.errstate(divide="ignore"):
-        lo = np.log(np.array([bounds[n][0] for n in names]) / theta0)
-        hi = np.log(np.array([bounds[n][1] for n in names]) / theta0)
+        ends = np.log(np.sort([np.array(bounds[n], float) / t for n, t in zip(names, theta0)], axis=1))
+    lo, hi = ends[:, 0], ends[:, 1]
     to_theta = lambda u: theta0 * np.exp(u)  # noqa: E731
     rows = meas.loaded
-    n_res = int(rows.sum()) * meas.strains.shape[1]
+    w = 1.0 / (np.ones(meas.values.shape[1]) if scales is None else np.asarray(scales, float))
+    n_res = int(rows.sum()) * meas.values.shape[1]
     cache: dict = {}
     log = {"forward_runs": 0, "forward_s": 0.0, "iterations": 0, "failed_runs": 0, "history": []}
 
@@ -189,8 +116,10 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
             t = time.perf_counter()
             try:
                 s, jac = simulate(values)
-                r = (s[rows] - meas.strains[rows]).ravel()
-                j = (jac[rows] * to_theta(u)).reshape(len(r), len(names))
+                r = ((s[rows] - meas.values[rows]) * w).ravel()
+                j = (jac[rows] * w[:, None] * to_theta(u)).reshape(len(r), len(names))
+                if not (np.all(np.isfinite(r)) and np.all(np.isfinite(j))):
+                    raise ValueError("the forward run's readings or derivatives are not finite")
             except (RuntimeError, ValueError) as exc:  # StepFailed, no equilibrium at a trial point
                 log["failed_runs"] += 1
                 if progress:
@@ -229,26 +158,36 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
     r, j = evaluate(res.x)
     if r is None:
         raise RuntimeError("the forward run failed at the final parameters")
-    fitted = np.zeros_like(meas.strains)  # the unloaded rows read the reference, 0
-    fitted[rows] = r.reshape(-1, meas.strains.shape[1]) + meas.strains[rows]
+    fitted = np.zeros_like(meas.values)  # the unloaded rows read the reference
+    fitted[~rows] = meas.values[~rows]
+    fitted[rows] = r.reshape(-1, meas.values.shape[1]) / w + meas.values[rows]
     n, k = len(r), len(names)
     ssr = float(r @ r)
     s2 = ssr / max(1, n - k)
     values = to_theta(res.x)
+    jtj = j.T @ j
     try:
-        cov_u = s2 * np.linalg.inv(j.T @ j)  # of ln θ: the standard error of θ is θ·σ(ln θ) to first order
-        se = np.sqrt(np.maximum(np.diag(cov_u), 0.0)) * values
+        cov_u = s2 * np.linalg.inv(jtj)  # of ln θ: the standard error of θ is |θ|·σ(ln θ) to first order
+        se = np.sqrt(np.maximum(np.diag(cov_u), 0.0)) * np.abs(values)
         corr = cov_u / np.sqrt(np.outer(np.diag(cov_u), np.diag(cov_u)))
     except np.linalg.LinAlgError:
         se, corr = np.full(k, np.inf), np.full((k, k), np.nan)
+    pairs = [(names[a], names[b], float(corr[a, b])) for a in range(k) for b in range(a + 1, k)
+             if abs(corr[a, b]) > CORRELATED]
+    if progress:
+        for a_, b_, c_ in pairs:
+            progress(f"warning: {a_} and {b_} are correlated {c_:+.4f} (above {CORRELATED}): the data "
+                     f"hardly separate them")
     return {"parameters": {nm: {"value": float(v), "standard_error": float(e), "start": float(start[nm]),
                                 "bounds": list(bounds[nm])} for nm, v, e in zip(names, values, se)},
-            "correlation": np.asarray(corr).tolist(), "noise_level": math.sqrt(s2), "rms_misfit": math.sqrt(ssr / n),
+            "correlation": np.asarray(corr).tolist(), "correlated_pairs": [list(p_) for p_ in pairs],
+            "condition_number_JtJ": float(np.linalg.cond(jtj)) if k else 1.0,
+            "noise_level": math.sqrt(s2), "rms_misfit": math.sqrt(ssr / n),
             "readings": n, "iterations": log["iterations"], "forward_runs": log["forward_runs"],
             "jacobian_evaluations": int(res.njev or 0), "failed_forward_runs": log["failed_runs"],
             "forward_time_s": log["forward_s"], "wall_time_s": time.perf_counter() - t0,
             "optimizer_status": int(res.status), "optimizer_message": res.message, "history": log["history"],
-            "fitted_strains": fitted}
+            "fitted_values": fitted}
 
 
 def _fmt(values: dict) -> str:
@@ -256,10 +195,11 @@ def _fmt(values: dict) -> str:
 
 
 def _candidate(scene_name: str, p: dict, meas: Measurement, names: list[str], start: dict, bounds: dict,
-               max_nfev: int = 40) -> dict:
-    """One candidate's fit, on a Dask worker: its result (a candidate whose fit fails as
-    {"error": ...}) with its progress lines under ``log``, for the client to write (the
-    worker's disk need not be the client's)."""
+               max_nfev: int = 40, scales=None) -> dict:
+    """One fit, on a Dask worker: its result (a fit that fails as {"error": ...}) with its
+    progress lines under ``log``, for the client to write (the worker's disk need not be
+    the client's).  With no ``names`` the misfit at ``p`` itself (a profile of one
+    parameter)."""
     from .scenes import load_scene
     from .scene import quiet_start
 
@@ -267,11 +207,28 @@ def _candidate(scene_name: str, p: dict, meas: Measurement, names: list[str], st
     scene = load_scene(scene_name)
     lines = []
     try:
-        result = fit(_simulator(scene, p, meas, names), meas, names, start, bounds, progress=lines.append,
-                     max_nfev=max_nfev)
+        if names:
+            result = fit(_simulator(scene, p, meas, names), meas, names, start, bounds, progress=lines.append,
+                         max_nfev=max_nfev, scales=scales)
+        else:
+            result = misfit_at(scene, p, meas, scales)
     except (RuntimeError, ValueError) as exc:
         result = {"error": f"{type(exc).__name__}: {exc}"}
     return {**result, "log": "".join(line + "\n" for line in lines)}
+
+
+def misfit_at(scene, p: dict, meas: Measurement, scales=None) -> dict:
+    """The rms of the scaled residuals of one forward run at ``p`` (no parameter fitted)."""
+    values = scene.simulate_data(p, meas, ())["values"]
+    w = 1.0 / (np.ones(meas.values.shape[1]) if scales is None else np.asarray(scales, float))
+    r = ((values - meas.values)[meas.loaded] * w).ravel()
+    return {"rms_misfit": float(np.sqrt(np.mean(r ** 2))), "parameters": {}, "forward_runs": 1}
+
+
+def with_parameters(scene, p: dict, values: dict) -> dict:
+    """``p`` with fitted ``values`` set (the scene's ``with_parameters`` hook where it has one)."""
+    hook = getattr(scene, "with_parameters", None)
+    return hook(p, values) if hook is not None else {**p, **values}
 
 
 def parse_scan(spec: str | None, names: list[str], bounds: dict) -> tuple[str, list[float]] | None:
@@ -296,9 +253,30 @@ def parse_scan(spec: str | None, names: list[str], bounds: dict) -> tuple[str, l
 
 def _simulator(scene, p: dict, meas: Measurement, names: list[str]):
     def simulate(values):
-        r = scene.simulate_sensors({**p, **values}, meas.pressures, names)
-        return r["strains"], r["jacobian"]
+        r = scene.simulate_data(with_parameters(scene, p, values), meas, names)
+        return r["values"], r["jacobian"]
     return simulate
+
+
+def parse_starts(starts: int, names: list[str], start: dict, bounds: dict, seed: int) -> list[dict] | None:
+    """``--starts K``: K starts drawn by a Latin hypercube in the logarithms of the
+    parameters, inside the bounds; an end of a bound that is 0 or infinite is replaced by
+    a factor 10 from the start (the box must be finite).  None for K = 1 (the plain fit)."""
+    if starts < 1:
+        raise BadInput(f"--starts must be >= 1, got {starts}")
+    if starts == 1:
+        return None
+    from scipy.stats import qmc
+
+    box = []
+    for n in names:
+        lo, hi = sorted(abs(v) for v in bounds[n])
+        a0 = abs(start[n])
+        lo, hi = (lo if lo > 0 else a0 / 10.0), (hi if math.isfinite(hi) else a0 * 10.0)
+        box.append((math.log(lo) + 1e-6, math.log(hi) - 1e-6))  # strictly inside: an interior start
+    lows, highs = np.array(box).T
+    draws = np.exp(lows + qmc.LatinHypercube(d=len(names), seed=seed).random(starts) * (highs - lows))
+    return [{n: math.copysign(float(d), start[n]) for n, d in zip(names, row)} for row in draws]
 
 
 def parse_enumerate(spec: str | None, scene, sets: list[str]) -> tuple[str, list] | None:
@@ -323,38 +301,46 @@ def parse_enumerate(spec: str | None, scene, sets: list[str]) -> tuple[str, list
     return name, cands
 
 
-def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: list[str] | None = None,
+def identify(scene, data: str, fit_text: str, sets: list[str], out, bounds: list[str] | None = None,
              enumerate_spec: str | None = None, noise: float = 0.0, seed: int = 0, workers: int = 2,
              scheduler: str | None = None, overwrite: bool = False, progress: bool = True,
              max_nfev: int = 40, scan_spec: str | None = None, scheduler_file=None,
-             allow_large: bool = False) -> dict:
+             allow_large: bool = False, starts: int = 1, profiles: list[str] | None = None,
+             sigmas: list[str] | None = None) -> dict:
     """``warpballoon identify``: check everything, then fit (see the module notes) and write
-    ``out/identified.json``, ``out/fit.png``, ``out/fitted_sensors.csv``, ``out/progress.log``
-    and the scene's lumped estimates of the same data.  The scene's ``max_pressure`` is the
-    last pressure of the sensors file (the contact penalty is set by it).  Raises BadInput
+    ``out/identified.json``, ``out/fit.png``, ``out/fitted_data.csv``, ``out/progress.log``
+    and the scene's lumped estimates of the same data, if it has them.  Raises BadInput
     before any run for bad input (``allow_large`` lets a forward run past the size check).
     A fit cut off by ``max_nfev`` forward runs still writes its best point, with
-    ``converged`` false and the status ``not_converged``."""
+    ``converged`` false and the status ``not_converged``.  ``starts`` > 1, ``profiles``,
+    ``scan_spec`` and ``enumerate_spec`` run their fits on Dask (``workers`` local
+    processes, or the cluster of ``scheduler``/``scheduler_file``)."""
     from .io import versions, write_json, write_table
     from .rundir import SUMMARY_FORMAT, list_files, open_folder, run_record, write_summary
     from .scene import check_parameters, resolve
     from .sweep import cluster_address, dask_client
 
     names = parse_fit(fit_text, scene)
-    # only --scan and --enumerate use workers: a plain fit runs here, whatever --workers says
-    address = cluster_address(workers if scan_spec or enumerate_spec else None, scheduler, scheduler_file)
+    profiles = list(profiles or [])
+    wrong = [n for n in profiles if n not in names]
+    if wrong or len(set(profiles)) != len(profiles):
+        raise BadInput(f"--profile {', '.join(wrong) or 'twice'}: name each fitted parameter once "
+                       f"({', '.join(names)})")
+    if starts < 1:
+        raise BadInput(f"--starts must be >= 1, got {starts}")
+    distributed = bool(scan_spec or enumerate_spec or starts > 1 or profiles)
+    if sum(map(bool, (scan_spec, enumerate_spec, starts > 1))) > 1:
+        raise BadInput("--scan, --enumerate and --starts each choose where the fit starts: use one of them")
+    # a plain fit runs here, whatever --workers says
+    address = cluster_address(workers if distributed else None, scheduler, scheduler_file)
     disc = parse_enumerate(enumerate_spec, scene, sets)
     if not (math.isfinite(noise) and noise >= 0):
-        raise BadInput(f"--noise must be a strain >= 0, got {noise}")
+        raise BadInput(f"--noise must be >= 0, got {noise}")
     p0 = resolve(scene.PARAMETERS, sets)
-    strain_cols, contact_cols = scene.sensor_columns(p0)
-    meas = read_sensors(sensors, strain_cols, contact_cols)
-    if "max_pressure" in p0 and any(s.partition("=")[0].strip() == "max_pressure" for s in sets) \
-            and p0["max_pressure"] != meas.pressures[-1]:
-        raise BadInput(f"--set max_pressure={p0['max_pressure']:g} differs from the sensors file's last pressure "
-                       f"{meas.pressures[-1]:g} Pa, which is the model's max_pressure (it sets the contact penalty): "
-                       f"leave it out")
-    sets = list(sets) + [f"max_pressure={float(meas.pressures[-1])!r}"]
+    spec = scene.data_columns(p0)
+    meas = read_data(data, spec)
+    from_data = getattr(scene, "data_parameters", None)
+    sets = list(sets) + (from_data(p0, sets, meas) if from_data is not None else [])
     candidates = [None] if disc is None else disc[1]
     checked, check_more = [], getattr(scene, "check_identification", None)  # an optional hook
     for v in candidates:  # every candidate's parameters are checked before any run
@@ -367,22 +353,28 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
             raise BadInput(str(exc)) from None
         checked.append(p)
     p = checked[0]
-    start = {n: scene.parameter_value(p, n) for n in names}
-    bnds = parse_bounds(bounds or [], names, start, {n: scene.FIT_PARAMETERS[n](p) for n in names})
-    for q in checked[1:]:
-        parse_bounds(bounds or [], names, start, {n: scene.FIT_PARAMETERS[n](q) for n in names})
+    try:
+        start = {n: scene.parameter_value(p, n) for n in names}
+        bnds = parse_bounds(bounds or [], names, start, {n: scene.FIT_PARAMETERS[n](p) for n in names})
+        for q in checked[1:]:
+            parse_bounds(bounds or [], names, start, {n: scene.FIT_PARAMETERS[n](q) for n in names})
+    except BadInput:
+        raise
+    except ValueError as exc:  # a name the scene's parameters do not give (the bubble's c01 on neo-Hookean)
+        raise BadInput(f"--fit: {exc}") from None
     scan = parse_scan(scan_spec, names, bnds)
-    if scan and disc:
-        raise BadInput("--scan and --enumerate together would fit every scan value of every candidate: use one")
+    drawn = parse_starts(starts, names, start, bnds, seed)
+    scales = residual_scales(meas, spec, parse_sigmas(sigmas or [], meas))
     if noise > 0:
-        meas = add_noise(meas, noise, seed)
+        meas = add_noise(meas, noise, seed, spec.noise)
+    task = Task(scene, meas, scales, max_nfev)
     out = Path(out)
     with contextlib.ExitStack() as stack:
         # connected before the folder is touched: an unreachable scheduler leaves nothing behind
-        client = stack.enter_context(dask_client(workers, address)) if scan or disc else None
+        client = stack.enter_context(dask_client(workers, address)) if distributed else None
         kept = open_folder(out, overwrite)
         summary = {"format": SUMMARY_FORMAT, "scene": scene.NAME, "command": "identify", "parameters": p,
-                   "sensors": str(sensors), "fit": names, "noise_added": noise, "seed": seed, "versions": versions(),
+                   "data": str(data), "fit": names, "noise_added": noise, "seed": seed, "versions": versions(),
                    "status": "running", "run": run_record(kept)}
         try:
             write_summary(out, summary)
@@ -398,44 +390,55 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
 
         t0 = time.perf_counter()
         try:
-            profile = None
+            profile = table = minima = None
             if scan:
-                start, profile = _scan(scene, p, scan, meas, names, start, bnds, client, say, max_nfev, out / "scan")
-                stack.close()  # the full fit runs here, the workers' part is done
-            if disc is None:
-                result = fit(_simulator(scene, p, meas, names), meas, names, start, bnds, progress=say,
-                             max_nfev=max_nfev)
-                table = None
+                start, profile = _scan(task, p, scan, names, start, bnds, client, say, out / "scan")
+            if disc is not None:
+                result, table = _enumerate(task, checked, disc, names, start, bnds, client, say, out / "candidates")
+            elif drawn is not None:
+                result, minima = _multistart(task, p, drawn, names, bnds, client, say, out / "starts")
             else:
-                result, table = _enumerate(scene, checked, disc, meas, names, start, bnds, client, say, max_nfev,
-                                           out / "candidates")
-            record = {k: v for k, v in result.items() if k != "fitted_strains"}
+                result = fit(_simulator(scene, p, meas, names), meas, names, start, bnds, progress=say,
+                             max_nfev=max_nfev, scales=scales)
+            record = {k: v for k, v in result.items() if k != "fitted_values"}
             # least_squares' status 0: stopped by max_nfev, not by a tolerance
-            record.update(converged=result["optimizer_status"] > 0, scene=scene.NAME, sensors=str(sensors),
-                          noise_added=noise, seed=seed, total_wall_time_s=time.perf_counter() - t0)
+            record.update(converged=result["optimizer_status"] > 0, scene=scene.NAME, data=str(data),
+                          abscissa=meas.abscissa_name, fitted_columns=list(meas.columns),
+                          residual_scales=dict(zip(meas.columns, scales.tolist())), noise_added=noise, seed=seed)
             total = record["forward_runs"]
             if profile is not None:
                 record["scan"] = {"parameter": scan[0], "profile": profile}
                 total += sum(row["forward_runs"] or 0 for row in profile)
             if table is not None:
-                record["enumerated"] = {"parameter": disc[0], "candidates": table,
-                                        "chosen": result["chosen"]}
+                record["enumerated"] = {"parameter": disc[0], "candidates": table, "chosen": result["chosen"]}
                 total = sum(row["forward_runs"] or 0 for row in table)
+            if minima is not None:
+                record["starts"] = minima
+                total = sum(row["forward_runs"] or 0 for row in minima["runs"])
+            if profiles:
+                best = {n: v["value"] for n, v in record["parameters"].items()}
+                record["profiles"] = {n: _profile(task, p, n, names, best, record, bnds, client, say,
+                                                  out / f"profile_{n}") for n in profiles}
+                total += sum(row["forward_runs"] or 0 for pr in record["profiles"].values() for row in pr)
             record["total_forward_runs"] = total
-            reference = _reference_parameters(Path(sensors), names + ([disc[0]] if disc else []), scene)
+            record["total_wall_time_s"] = time.perf_counter() - t0
+            stack.close()  # the workers' part is done
+            reference = _reference_parameters(Path(data), names + ([disc[0]] if disc else []), scene)
             if reference:
                 record["reference_parameters"] = reference
             lumped = getattr(scene, "lumped_identification", None)
             if lumped is not None:
-                # at the identified parameters: the balloon's radius follows the lumen, which they set
                 fitted = {n: v["value"] for n, v in record["parameters"].items()}
-                record["lumped_estimates"] = lumped({**p, **fitted, **({disc[0]: result["chosen"]} if disc else {})},
-                                                    meas, Path(sensors), out, record)
+                record["lumped_estimates"] = lumped(with_parameters(scene, {**p, **({disc[0]: result["chosen"]}
+                                                                                 if disc else {})}, fitted),
+                                                    meas, Path(data), out, record)
             write_json(out / "identified.json", record)
-            write_table(out / "fitted_sensors.csv", {"pressure_Pa": meas.pressures,
-                                                     **{c: result["fitted_strains"][:, k]
-                                                        for k, c in enumerate(meas.strain_columns)}})
-            plot_fit(out / "fit.png", meas, result["fitted_strains"], record)
+            write_table(out / "fitted_data.csv", {meas.abscissa_name: meas.abscissa,
+                                                  **{c: result["fitted_values"][:, k]
+                                                     for k, c in enumerate(meas.columns)}})
+            plot_fit(out / "fit.png", meas, result["fitted_values"], record)
+            for n, pr in (record.get("profiles") or {}).items():
+                plot_profile(out / f"profile_{n}.png", n, pr, record)
             found = (f"{_fmt({n: record['parameters'][n]['value'] for n in names})} (rms misfit "
                      f"{record['rms_misfit']:.3e}, {record['total_forward_runs']} forward runs in all, "
                      f"{record['total_wall_time_s']:.0f} s)")
@@ -458,7 +461,18 @@ def identify(scene, sensors: str, fit_text: str, sets: list[str], out, bounds: l
             write_summary(out, summary)
 
 
-def _fit_all(scene, jobs: dict, meas, client, say, max_nfev: int = 40, logs: Path | None = None) -> dict:
+@dataclass(frozen=True)
+class Task:
+    """What every fit of one identification shares: the scene, the data, the residual
+    scales and the forward-run budget of a fit."""
+
+    scene: object
+    meas: Measurement
+    scales: np.ndarray
+    max_nfev: int
+
+
+def _fit_all(task: Task, jobs: dict, client, say, logs: Path | None = None, max_nfev: int | None = None) -> dict:
     """Fit every job {label: (parameters, names, start, bounds)} on Dask, each with its
     progress in ``logs/<label>.log``; {label: result or None}."""
     from dask.distributed import as_completed
@@ -466,13 +480,13 @@ def _fit_all(scene, jobs: dict, meas, client, say, max_nfev: int = 40, logs: Pat
     results = {}
     if logs is not None:
         logs.mkdir(exist_ok=True)
-    futures = {client.submit(_candidate, scene.NAME, q, meas, nm, st, bd, max_nfev, pure=False): label
-               for label, (q, nm, st, bd) in jobs.items()}
+    futures = {client.submit(_candidate, task.scene.NAME, q, task.meas, nm, st, bd, max_nfev or task.max_nfev,
+                             task.scales, pure=False): label for label, (q, nm, st, bd) in jobs.items()}
     for fut in as_completed(futures):
         label = futures[fut]
         try:
             r = fut.result()
-        except Exception as exc:  # a worker that died: that candidate is out of the running
+        except Exception as exc:  # a worker that died: that fit is out of the running
             r = {"error": f"{type(exc).__name__}: {exc}"}
         log = r.pop("log", None)
         if logs is not None and log is not None:
@@ -487,44 +501,96 @@ def _fit_all(scene, jobs: dict, meas, client, say, max_nfev: int = 40, logs: Pat
     return results
 
 
-def _enumerate(scene, checked, disc, meas, names, start, bounds, client, say, max_nfev, logs):
+def _row(label: dict, r: dict | None, names) -> dict:
+    """A table row of one fit: its label columns, misfit, forward runs and values."""
+    return {**label, "rms_misfit": None if r is None else r["rms_misfit"],
+            "forward_runs": None if r is None else r["forward_runs"],
+            **({} if r is None else {n: r["parameters"][n]["value"] for n in names})}
+
+
+def _enumerate(task: Task, checked, disc, names, start, bounds, client, say, logs):
     """Fit every candidate of the discrete parameter; the one with the smallest misfit wins."""
     name, cands = disc
     say(f"fitting {len(cands)} candidates of {name} ({', '.join(map(str, cands))}) on "
         f"{len(client.nthreads())} workers")
-    res = _fit_all(scene, {f"{name} = {v}": (q, names, start, bounds) for v, q in zip(cands, checked)}, meas,
-                   client, say, max_nfev, logs)
+    res = _fit_all(task, {f"{name} = {v}": (q, names, start, bounds) for v, q in zip(cands, checked)}, client, say,
+                   logs)
     results = {v: res[f"{name} = {v}"] for v in cands}
     ok = {v: r for v, r in results.items() if r is not None}
     if not ok:
         raise RuntimeError(f"every candidate of {name} failed")
     best = min(ok, key=lambda v: ok[v]["rms_misfit"])
-    table = [{name: v, "rms_misfit": None if results[v] is None else results[v]["rms_misfit"],
-              "forward_runs": None if results[v] is None else results[v]["forward_runs"],
-              **({} if results[v] is None else {n: results[v]["parameters"][n]["value"] for n in names})}
-             for v in cands]
-    return {**ok[best], "chosen": best}, table
+    return {**ok[best], "chosen": best}, [_row({name: v}, results[v], names) for v in cands]
 
 
-def _scan(scene, p, scan, meas, names, start, bounds, client, say, max_nfev, logs):
+def _scan(task: Task, p, scan, names, start, bounds, client, say, logs):
     """The profile over the scanned parameter: the others fitted with it held at each value
     (at most 10 forward runs each); returns the start of the full fit and the profile."""
     name, values = scan
     rest = [n for n in names if n != name]
     say(f"scanning {name} over {', '.join(f'{v:.4g}' for v in values)} (fitting {', '.join(rest)} at each)")
-    jobs = {f"{name} = {v:.6g}": ({**p, name: v}, rest, {n: start[n] for n in rest}, {n: bounds[n] for n in rest})
-            for v in values}
-    res = _fit_all(scene, jobs, meas, client, say, min(max_nfev, 10), logs)
-    found = [res[label] for label in jobs]
-    profile = [{name: v, "rms_misfit": None if r is None else r["rms_misfit"],
-                "forward_runs": None if r is None else r["forward_runs"],
-                **({} if r is None else {n: r["parameters"][n]["value"] for n in rest})}
-               for v, r in zip(values, found)]
+    jobs = {f"{name} = {v:.6g}": (with_parameters(task.scene, p, {name: v}), rest, {n: start[n] for n in rest},
+                                  {n: bounds[n] for n in rest}) for v in values}
+    res = _fit_all(task, jobs, client, say, logs, min(task.max_nfev, 10))
+    profile = [_row({name: v}, res[label], rest) for v, label in zip(values, jobs)]
     ok = [row for row in profile if row["rms_misfit"] is not None]
     if not ok:
         raise RuntimeError(f"every fit of the {name} scan failed")
     best = min(ok, key=lambda row: row["rms_misfit"])
-    return {n: best[n] for n in names}, profile
+    return {**start, **{n: best[n] for n in rest}, name: best[name]}, profile
+
+
+SAME_MINIMUM = 1e-3  # two fits end in one minimum when every ln θ agrees to this (or to 2 standard errors)
+
+
+def _multistart(task: Task, p, drawn: list[dict], names, bounds, client, say, logs):
+    """Fit from every drawn start on Dask; the best fit, and every distinct local minimum
+    (the converged fits grouped by their end points, best first) with its misfit and how
+    many starts reached it.  A start whose fit fails is recorded, not fatal."""
+    say(f"fitting from {len(drawn)} starts (Latin hypercube in the bounds) on {len(client.nthreads())} workers")
+    jobs = {f"start {k + 1}": (p, names, st, bounds) for k, st in enumerate(drawn)}
+    res = _fit_all(task, jobs, client, say, logs)
+    runs = [{"start": k + 1, **{f"start_{n}": st[n] for n in names}, "failed": res[label] is None,
+             "converged": res[label] is not None and res[label]["optimizer_status"] > 0,
+             **_row({}, res[label], names)} for k, (label, st) in enumerate(zip(jobs, drawn))]
+    ok = sorted((r for r in res.values() if r is not None), key=lambda r: r["rms_misfit"])
+    if not ok:
+        raise RuntimeError(f"the fit failed from every one of the {len(drawn)} starts")
+    minima = []
+    for r in ok:
+        u = np.log(np.abs([r["parameters"][n]["value"] for n in names]))
+        for m in minima:
+            tol = np.maximum(SAME_MINIMUM, 2.0 * np.asarray(m["relative_standard_errors"]))
+            if np.all(np.abs(u - m["_u"]) <= tol):
+                m["starts"] += 1
+                break
+        else:
+            minima.append({"_u": u, "rms_misfit": r["rms_misfit"], "starts": 1,
+                           **{n: r["parameters"][n]["value"] for n in names},
+                           "relative_standard_errors": [r["parameters"][n]["standard_error"] /
+                                                        abs(r["parameters"][n]["value"]) for n in names]})
+    for m in minima:
+        del m["_u"]
+    say(f"{len(minima)} distinct minima from {len(ok)} fits ({len(drawn) - len(ok)} failed); the best: "
+        f"rms misfit {minima[0]['rms_misfit']:.4e}")
+    return ok[0], {"count": len(drawn), "failed": len(drawn) - len(ok), "minima": minima, "runs": runs}
+
+
+def _profile(task: Task, p, name, names, best: dict, record: dict, bounds, client, say, logs, n: int = 9):
+    """The profile of one fitted parameter: the misfit at n values around its optimum (over
+    ±max(3 standard errors, 5 %), log-spaced, inside the bounds), the others fitted at each."""
+    v = best[name]
+    half = max(3.0 * record["parameters"][name]["standard_error"] / abs(v), 0.05)
+    lo, hi = sorted(abs(b) for b in bounds[name])
+    values = [math.copysign(x, v) for x in np.geomspace(max(abs(v) * math.exp(-half), lo * (1 + 1e-6)),
+                                                        min(abs(v) * math.exp(half), hi * (1 - 1e-6)), n)]
+    rest = [m for m in names if m != name]
+    say(f"profile of {name} over {values[0]:.4g} … {values[-1]:.4g} ({n} values, fitting "
+        f"{', '.join(rest) or 'nothing else'} at each)")
+    jobs = {f"{name} = {x:.6g}": (with_parameters(task.scene, p, {**best, name: x}), rest,
+                                  {m: best[m] for m in rest}, {m: bounds[m] for m in rest}) for x in values}
+    res = _fit_all(task, jobs, client, say, logs, min(task.max_nfev, 10))
+    return [_row({name: x}, res[label], rest) for x, label in zip(values, jobs)]
 
 
 def _reference_parameters(sensors: Path, names: list[str], scene) -> dict | None:
@@ -541,19 +607,33 @@ def _reference_parameters(sensors: Path, names: list[str], scene) -> dict | None
 
 
 def plot_fit(path: Path, meas: Measurement, fitted: np.ndarray, record: dict) -> None:
-    """Measured (points) against fitted (lines) strain readings over the pressure, one
-    panel per distinct sensor (mirror images of one sensor read alike and share a panel)."""
+    """Measured (points) against fitted (lines) readings over the abscissa, one panel per
+    distinct column (mirror images of one sensor read alike and share a panel)."""
     from .plots import plot_panels
 
     panels, seen = [], []
-    for k, col in enumerate(meas.strain_columns):
+    x = meas.abscissa / 1e3 if meas.abscissa_name == "pressure_Pa" else meas.abscissa
+    for k, col in enumerate(meas.columns):
         if any(np.allclose(fitted[:, k], fitted[:, j], rtol=1e-9, atol=1e-12) for j in seen):
             continue
         seen.append(k)
-        pk = meas.pressures / 1e3
         panels.append({"title": col.replace("_strain", "").replace("sensor_", "sensor "),
-                       "curves": [{"x": pk, "y": meas.strains[:, k], "label": "measured", "color": "k",
+                       "curves": [{"x": x, "y": meas.values[:, k], "label": "measured", "color": "k",
                                    "linestyle": "none", "marker": "."},
-                                  {"x": pk, "y": fitted[:, k], "label": "fitted", "color": "C3"}]})
+                                  {"x": x, "y": fitted[:, k], "label": "fitted", "color": "C3"}]})
     values = ", ".join(f"{n} {v['value']:.4g} ± {v['standard_error']:.2g}" for n, v in record["parameters"].items())
-    plot_panels(path, panels, "pressure [kPa]", "strain [-]", f"Identified: {values}")
+    xlabel = "pressure [kPa]" if meas.abscissa_name == "pressure_Pa" else meas.abscissa_name
+    plot_panels(path, panels, xlabel, "reading (SI units)", f"Identified: {values}")
+
+
+def plot_profile(path: Path, name: str, profile: list[dict], record: dict) -> None:
+    """The misfit along one parameter's profile, the optimum marked."""
+    from .plots import plot_curves
+
+    ok = [row for row in profile if row["rms_misfit"] is not None]
+    best = record["parameters"][name]["value"]
+    plot_curves(path, f"{name} (SI units)", "rms of the scaled residuals [-]",
+                [{"x": [r[name] for r in ok], "y": [r["rms_misfit"] for r in ok], "label": "profile (others refitted)",
+                  "color": "C0"},
+                 {"x": [best], "y": [record["rms_misfit"]], "label": "the fit", "style": "points", "color": "C3"}],
+                f"Profile of {name}")

@@ -114,7 +114,8 @@ class Term(abc.ABC):
     * :meth:`commit` ``(x, control, history) -> (history, change)``: the history after
       the converged positions x (numpy) and how much it changed (0: a fixed point);
       :meth:`repass` the history to solve the same step again from; :meth:`keeps_history`
-      whether this instance's commit can change anything.
+      whether this instance's commit can change anything, :meth:`path_dependent` whether
+      its equilibrium depends on the history.
     * :meth:`penalty_contacts`, :meth:`correct_prediction`: what the load stepper asks of
       contact (0 and None otherwise).
     * :meth:`close`: release what the term holds (threads); :meth:`Model.close` calls it.
@@ -147,6 +148,11 @@ class Term(abc.ABC):
         """Whether :meth:`commit` can change the history (what the load stepper iterates
         and sensitivities refuse).  Default: whether the class overrides it."""
         return type(self).commit is not Term.commit
+
+    def path_dependent(self) -> bool:
+        """Whether a step's equilibrium depends on the history, not on the load alone (what
+        sensitivities refuse).  Default: :meth:`keeps_history`."""
+        return self.keeps_history()
 
     def repass(self, committed, used):
         """The history to solve a step again from when its commit changed too much:
@@ -517,6 +523,10 @@ class Model:
     def has_history(self) -> bool:
         """Whether any term keeps a history between steps (contact, friction)."""
         return any(t.keeps_history() for t in self.terms)
+
+    def path_dependent(self) -> bool:
+        """Whether any term's equilibrium depends on its history (friction, multipliers)."""
+        return any(t.path_dependent() for t in self.terms)
 
     def repass(self, committed: dict, used: dict) -> dict:
         """Every term's :meth:`Term.repass`."""

@@ -9,6 +9,7 @@ entry-point group ``warpballoon.scenes``).  Units are SI everywhere.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -38,14 +39,45 @@ OPTIONAL = {
 IDENTIFICATION = {
     "FIT_PARAMETERS": "{name: p -> (low, high)}: the continuous parameters identify may fit",
     "parameter_value": "parameter_value(p, name) -> the value a run uses for name",
-    "sensor_columns": "sensor_columns(p) -> (strain columns, contact columns) of sensors.csv",
-    "simulate_sensors": "simulate_sensors(p, pressures, fit) -> readings and their derivatives",
+    "data_columns": "data_columns(p) -> DataColumns: what a data file holds and which columns are fitted",
+    "simulate_data": "simulate_data(p, meas, fit) -> {values (S, m), jacobian (S, m, k)} at the data's abscissae",
 }
 IDENTIFICATION_OPTIONAL = {
     "check_identification": "check_identification(p): what an identification needs beyond check",
+    "with_parameters": "with_parameters(p, values) -> p with the fitted values set (default: {**p, **values})",
+    "data_parameters": "data_parameters(p, sets, meas) -> extra --set strings the data fixes (e.g. max_pressure)",
     "lumped_identification": "lumped_identification(p, meas, sensors, out, record): a closed-form "
                              "identification beside the fit",
 }
+
+
+@dataclass(frozen=True)
+class DataColumns:
+    """What a scene's identification reads from a data file (a CSV, one row per reading).
+
+    abscissa : the column the readings are taken against (strictly increasing, >= 0; a
+        row at 0 is the unloaded reference and is not fitted): the catheter's
+        ``pressure_Pa``, the bubble's ``pole_height_m``, the plates' ``plate_displacement_m``.
+    fitted : the columns the fit needs, each in its SI unit.
+    optional : columns fitted when the file has them.
+    reported : columns read and reported but not fitted (the catheter's 0/1 contact flags).
+    ignored : columns a file may carry that are not read (a scene's own other outputs);
+        ``ignored_endings`` the same by the name's ending.  Any other column is refused.
+    noise : how ``--noise`` perturbs the fitted columns: "absolute" (its standard
+        deviation in the column's unit) or "relative" (a fraction of each reading).
+    scale : the default residual scale of a fitted column: "unit" (residuals as they are)
+        or "max" (divided by the column's largest magnitude, so that columns of different
+        units weigh alike); ``--sigma NAME=VALUE`` sets a column's noise instead.
+    """
+
+    abscissa: str
+    fitted: tuple
+    optional: tuple = ()
+    reported: tuple = ()
+    ignored: tuple = ()
+    ignored_endings: tuple = ()
+    noise: str = "absolute"
+    scale: str = "unit"
 
 
 def hooks(scene: Any) -> list[str]:

@@ -24,6 +24,10 @@ steps, the equilibrium is still smooth in θ away from the states where a node s
 exactly on the contact boundary (a set of measure zero); the gradient is that of the
 branch the run followed.  Friction, or any term with a history, would need the history's
 sensitivity carried from step to step, which this module refuses.
+
+Under volume control or an enclosed gas the pressure is an unknown of the step, and the
+same differentiation of the bordered system gives dp/dθ beside dx/dθ
+(:func:`equilibrium_derivatives`).
 """
 
 from __future__ import annotations
@@ -62,30 +66,60 @@ def held_offset(model: Model, other: Model) -> np.ndarray:
 def explicit_force_derivative(model: Model, pert: Perturbation, x: np.ndarray, control: Control) -> np.ndarray:
     """∂f/∂θ at fixed admissible motions (N per parameter unit, (n, 3), unprojected): the
     forces of the Models at θ ± h, each at x with its own held components."""
-    fp = pert.plus.energy_forces(x + held_offset(model, pert.plus), control, {}, project=False)[1]
-    fm = pert.minus.energy_forces(x + held_offset(model, pert.minus), control, {}, project=False)[1]
+    # each Model's own starting history: a term whose equilibrium is the load's alone
+    # (path_dependent() false) reads from it only what it was built with (a penalty)
+    xp, xm = x + held_offset(model, pert.plus), x + held_offset(model, pert.minus)
+    fp = pert.plus.energy_forces(xp, control, pert.plus.initial_history(xp, control), project=False)[1]
+    fm = pert.minus.energy_forces(xm, control, pert.minus.initial_history(xm, control), project=False)[1]
     return (fp - fm) / (2.0 * pert.step)
 
 
 def state_derivatives(model: Model, state: State, perts: list[Perturbation], solver=None) -> np.ndarray:
     """dx/dθ (k, n, 3) at the converged pressure-controlled ``state`` for each perturbation."""
-    if model.has_history():
+    return equilibrium_derivatives(model, state, perts, Control(pressure=state.pressure, load=state.load), solver)[0]
+
+
+def equilibrium_derivatives(model: Model, state: State, perts: list[Perturbation], control: Control,
+                            solver=None, volume_derivative=None) -> tuple[np.ndarray, np.ndarray]:
+    """(dx/dθ (k, n, 3), dp/dθ (k,)) at the converged ``state`` of a step under ``control``.
+
+    Under pressure control dp/dθ = 0.  Under volume control (V(x) = V*) or an enclosed gas
+    (V(x) = G(p), G' = dV/dp of the gas law, which θ does not change) the pressure is an
+    unknown, and the step's bordered tangent is solved instead (module notes):
+
+        [Kₜ  −b; −bᵀ  G'] [dq/dθ; dp/dθ] = [Tᵀ ∂f/∂θ; −∂G/∂θ],   b = Tᵀ ∂V/∂x,
+
+    ``volume_derivative`` (k,) being ∂G/∂θ at the step's pressure, m³ per parameter unit
+    (a gas charged at a pressure θ sets: the plates' pre-inflated balloon; default 0).
+    """
+    if model.path_dependent():
         raise ValueError("sensitivities of a path with history-dependent terms (friction, the multipliers of "
                          "contact=augmented) are not supported: use contact=penalty for identification")
-    control = Control(pressure=state.pressure, load=state.load)
+    at = Control(pressure=state.pressure, load=state.load)
     t = model.bc.reduced_basis()
     own = solver is None
     solver = solver or linalg.make_solver()
     try:
-        solver.factorize(model.reduced_hessian(state.x, control, state.history))
-        rhs = np.column_stack([t.T @ explicit_force_derivative(model, p, state.x, control).ravel() for p in perts])
-        dq = solver.solve(rhs).reshape(t.shape[1], len(perts))
+        solver.factorize(model.reduced_hessian(state.x, at, state.history))
+        rhs = np.column_stack([t.T @ explicit_force_derivative(model, p, state.x, at).ravel() for p in perts])
+        if control.mode == "pressure":
+            dq, dp = solver.solve(rhs).reshape(t.shape[1], len(perts)), np.zeros(len(perts))
+        else:
+            b = t.T @ model.volume_gradient(state.x).ravel()
+            g = 0.0 if control.mode == "volume" else float(control.gas.dvolume_dp(state.pressure))
+            y = solver.solve(np.column_stack([rhs, b])).reshape(t.shape[1], len(perts) + 1)
+            den = g - float(b @ y[:, -1])
+            if den == 0.0 or not np.isfinite(den):
+                raise linalg.SingularMatrix("the volume constraint is singular on this tangent")
+            dg = np.zeros(len(perts)) if volume_derivative is None else np.asarray(volume_derivative, float)
+            dp = (b @ y[:, :-1] - dg) / den
+            dq = y[:, :-1] + np.outer(y[:, -1], dp)
     finally:
         if own:
             solver.close()
-    return np.stack([(t @ dq[:, k]).reshape(-1, 3)
-                     + (held_offset(model, p.plus) - held_offset(model, p.minus)) / (2.0 * p.step)
-                     for k, p in enumerate(perts)])
+    dx = np.stack([(t @ dq[:, k]).reshape(-1, 3) + (held_offset(model, p.plus) - held_offset(model, p.minus))
+                   / (2.0 * p.step) for k, p in enumerate(perts)])
+    return dx, dp
 
 
 def reading_derivative(pert: Perturbation, x: np.ndarray, dx: np.ndarray) -> np.ndarray:

@@ -26,7 +26,8 @@ from ..node_segment import CURVES
 from ..papers import cite
 from ..plots import plot_curves, plot_panels, render_cross_sections
 from ..reference import cylinder_hoop_stretch, cylinder_pressure
-from ..scene import one_of
+from ..protocol import DataColumns
+from ..scene import BadInput, one_of
 from ..sensing import StrainSensors, contact_measures, lumped_estimates, nodal_contact, nodal_gaps, tissue_measures
 from ..sensitivity import Perturbation, path_sensitivities
 from ..solvers.loadstep import StepFailed, continuation
@@ -377,6 +378,32 @@ def sensor_columns(p: dict) -> tuple[list[str], list[str]]:
     return strains, [f"sensor_{a:g}deg_contact" for a in p["sensor_angles"]]
 
 
+def data_columns(p: dict) -> DataColumns:
+    """What ``identify`` reads from a ``sensors.csv``: the strains against the pressure (each
+    step's pressure is a load step of the fit's runs), the contact flags reported beside
+    them; the sensors' contact pressures may be there and are not read."""
+    strains, contacts = sensor_columns(p)
+    return DataColumns("pressure_Pa", tuple(strains), reported=tuple(contacts),
+                       ignored_endings=("_contact_pressure_Pa",), noise="absolute", scale="unit")
+
+
+def data_parameters(p: dict, sets: list[str], meas) -> list[str]:
+    """The model's ``max_pressure`` is the data's last pressure (it sets the contact
+    penalty); a different ``--set max_pressure`` is refused."""
+    last = float(meas.abscissa[-1])
+    if any(s.partition("=")[0].strip() == "max_pressure" for s in sets) and p["max_pressure"] != last:
+        raise BadInput(f"--set max_pressure={p['max_pressure']:g} differs from the sensors file's last pressure "
+                       f"{last:g} Pa, which is the model's max_pressure (it sets the contact penalty): leave it out")
+    return [f"max_pressure={last!r}"]
+
+
+def simulate_data(build, p: dict, meas, fit=()) -> dict:
+    """The sensor strains at the data's pressures and their path derivatives
+    (:func:`simulate_sensors`), as ``identify`` takes them."""
+    r = simulate_sensors(build, p, meas.abscissa, fit)
+    return {"values": r["strains"], "jacobian": r["jacobian"]}
+
+
 def simulate_sensors(build, p: dict, pressures, fit=(), rel_step: float = 1e-4) -> dict:
     """The continuum run's sensor strains at ``pressures`` (Pa, increasing; rows at 0 Pa
     read the reference, 0) and their derivatives in the ``fit`` parameters
@@ -436,7 +463,7 @@ def lumped_identification(build, p: dict, meas, sensors_path: Path, out: Path, r
     ``lumped_estimates.csv``.  Next to them: the identified dense layer's small-strain
     Young's modulus 3·2c (Pa) and wrinkle depth 2·aspect (m)."""
     mat, free = build(p)[:2]
-    loaded = meas.pressures[meas.loaded]
+    loaded = meas.abscissa[meas.loaded]
     free_rows = run_free(p, mat, free, loaded, out, False)
     baf = {}
     try:
@@ -444,10 +471,10 @@ def lumped_identification(build, p: dict, meas, sensors_path: Path, out: Path, r
             baf = {round(float(r["pressure_Pa"]), 6): (float(r["baf"]) if r["baf"] else None) for r in csv.DictReader(fh)}
     except (OSError, KeyError, ValueError):
         pass
-    rows = [{"pressure_Pa": float(pr), **dict(zip(meas.strain_columns, s)), **dict(zip(meas.contact_columns, c)),
+    rows = [{"pressure_Pa": float(pr), **dict(zip(meas.columns, s)), **dict(zip(meas.reported_columns, c)),
              "baf": baf.get(round(float(pr), 6)), "min_contact_radius_m": None}
-            for pr, s, c in zip(meas.pressures, meas.strains, meas.contacts)]
-    if meas.pressures[0] > 0:  # lumped_estimates reads from the second row on
+            for pr, s, c in zip(meas.abscissa, meas.values, meas.reported)]
+    if meas.abscissa[0] > 0:  # lumped_estimates reads from the second row on
         rows.insert(0, {**rows[0], "pressure_Pa": 0.0})
     est = lumped_estimates(rows, free_rows, balloon_radius(p), p["thickness"], p["wrinkles"], mat.shear_modulus)
     table = est["table"]

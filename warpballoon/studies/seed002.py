@@ -17,6 +17,7 @@ from ..loads import ControlVolumeGas, GaugeGas
 from ..materials import MAX_OGDEN_TERMS, Material, make_material
 from ..model import Control, State
 from ..plots import plot_panels
+from ..protocol import DataColumns
 from ..scene import ignored
 from ..reference.clamped_disk import DiskCurve
 from ..setups import clamped_disk_model
@@ -465,3 +466,128 @@ def claims(runs: dict[str, dict], out) -> list[Claim]:
 def _stability(c: dict) -> str:
     u = c["unstable"]
     return "stable" if u is None else f"unstable from t = {u['time_s']:.3f} s"
+
+
+# ---- identification: material constants from pressure against pole height ----------------
+def _ogden_names(kind: str) -> dict:
+    return {f"{kind}_{r + 1}": r for r in range(MAX_OGDEN_TERMS)}
+
+
+def _bounds(name: str):
+    """The physical range of one fitted constant: positive, or of the sign of its start
+    (an Ogden term keeps mu·alpha > 0); ValueError for a constant the material does not take."""
+    def bounds(p: dict):
+        v = parameter_value(p, name)
+        return (0.0, math.inf) if v > 0 else (-math.inf, 0.0)
+    return bounds
+
+
+FIT_PARAMETERS = {name: _bounds(name) for name in ("c10", "c01", *_ogden_names("mu"), *_ogden_names("alpha"))}
+
+
+def parameter_value(p: dict, name: str) -> float:
+    """The value a run uses for ``name``: ``c10`` (the one curve's), ``c01``, ``mu_r`` and
+    ``alpha_r`` (the r-th Ogden term, from 1).  ValueError for one the material lacks."""
+    kind, _, r = name.partition("_")
+    if name == "c10" and p["material"] != "ogden":
+        return float(values_of(p, "c10")[0])
+    if name == "c01" and p["material"] == "mooney_rivlin":
+        return float(p["c01"])
+    if kind in ("mu", "alpha") and p["material"] == "ogden" and int(r) <= len(values_of(p, kind)):
+        return float(values_of(p, kind)[int(r) - 1])
+    raise ValueError(f"{name} is not a constant of material={p['material']} with these parameters "
+                     f"(c10 and c01: neo_hookean, mooney_rivlin; mu_r, alpha_r: the r-th term of ogden)")
+
+
+def with_parameters(p: dict, values: dict) -> dict:
+    """``p`` with fitted constants set: c10 as the one curve's, mu_r / alpha_r into their tuples."""
+    q = dict(p)
+    for name, v in values.items():
+        kind, _, r = name.partition("_")
+        if kind in ("mu", "alpha"):
+            terms = list(values_of(q, kind))
+            terms[int(r) - 1] = float(v)
+            q[kind] = tuple(terms)
+        else:
+            q[name] = (float(v),) if name == "c10" else float(v)
+    return q
+
+
+def check_identification(p: dict) -> None:
+    """The fit's runs are quasi-static under volume control (they pass the pressure
+    maximum), of one material curve."""
+    if p["control"] != "volume":
+        raise ValueError(f"identification runs the bubble under volume control (control=volume, the default), "
+                         f"got control={p['control']}")
+    if p["material"] != "ogden" and len(values_of(p, "c10")) != 1:
+        raise ValueError(f"identification fits one curve: give one c10 (the start), got c10 = "
+                         f"{','.join(map(str, values_of(p, 'c10')))}")
+    if p["solver"] != "newton":
+        raise ValueError("identification needs solver=newton (its tangent gives the sensitivities)")
+
+
+def data_columns(p: dict) -> DataColumns:
+    """What ``identify`` reads: the pressure (and, where the file has it, the volume)
+    against the pole height, as the scene's ``observables.csv`` of one case holds them."""
+    return DataColumns("pole_height_m", ("pressure_Pa",), optional=("volume_m3",),
+                       ignored=("stretch", "max_principal_strain", "iterations", "residual"),
+                       noise="relative", scale="max")
+
+
+def simulate_data(p: dict, meas, fit=(), rel_step: float = 1e-4) -> dict:
+    """The pressure (and volume) at the data's pole heights, and their derivatives in the
+    ``fit`` constants along the equilibrium path.
+
+    The run inflates under volume control (past the maximum) to 1.25 times the volume of
+    the spherical cap of the data's last pole height, in max(``steps``, 20) equal steps;
+    at each step the bordered tangent gives dx/dθ and dp/dθ
+    (:func:`warpballoon.sensitivity.equilibrium_derivatives`, the explicit ∂f/∂θ from the
+    disk rebuilt at θ(1 ± ``rel_step``)).  The readings at the data's pole heights are then
+    the cubic spline through the steps (:func:`warpballoon.measurement.curve_at`).
+    Returns {"values": (S, m), "jacobian": (S, m, k)}; rows at pole height 0 read 0."""
+    from ..measurement import curve_at
+    from ..sensitivity import Perturbation, equilibrium_derivatives
+    from ..setups import dome_guess
+    from ..solvers.loadstep import continuation
+
+    check_identification(p)
+    a = p["radius"]
+    model_of = lambda q: clamped_disk_model(a, q["thickness"], cases(q)[0][2], q["n_rings"])  # noqa: E731
+    model = model_of(p)
+    perts = []
+    for name in fit:
+        v = parameter_value(p, name)
+        h = rel_step * abs(v)
+        plus, minus = (model_of(with_parameters(p, {name: v + s * h})) for s in (1.0, -1.0))
+        perts.append(Perturbation(name, h, plus, minus, None, None))
+    pole = model.mesh.node_sets["pole"][0]
+    h_last = float(meas.abscissa[-1])
+    v_end = 1.25 * math.pi * h_last * (3 * a * a + h_last * h_last) / 6.0 / 4.0  # quarter model
+    loads = np.linspace(0.0, v_end, max(p["steps"], 20) + 1)[1:]
+    knots = {"h": [0.0], "p": [0.0], "v": [0.0], "dh": [np.zeros(len(fit))], "dp": [np.zeros(len(fit))]}
+
+    def on_step(k, s):
+        knots["h"].append(float(s.x[pole, 2]))
+        knots["p"].append(s.pressure)
+        knots["v"].append(4.0 * s.volume)
+        if perts:
+            dx, dp = equilibrium_derivatives(model, s, perts, Control(volume=loads[k], pressure=s.pressure))
+            knots["dh"].append(dx[:, pole, 2])
+            knots["dp"].append(dp)
+        else:
+            knots["dh"].append(np.zeros(0))
+            knots["dp"].append(np.zeros(0))
+
+    state = model.initial_state()
+    state.x = dome_guess(model, loads[0])
+    try:
+        continuation(model, state, "volume", loads, on_step=on_step)
+    finally:
+        for m in [model] + [q for pt in perts for q in (pt.plus, pt.minus)]:
+            m.close()
+    y = np.column_stack([knots[{"pressure_Pa": "p", "volume_m3": "v"}[c]] for c in meas.columns])
+    dy = np.stack([np.array(knots["dp"]) if c == "pressure_Pa" else np.zeros((len(knots["h"]), len(fit)))
+                   for c in meas.columns], axis=1)  # volume control: the steps' volumes do not move
+    values, jac = curve_at(np.array(knots["h"]), y, np.array(knots["dh"]).reshape(len(knots["h"]), len(fit)), dy,
+                           meas.abscissa)
+    return {"values": values, "jacobian": jac}
