@@ -186,22 +186,13 @@ def test_a_fit_cut_off_by_max_runs_says_not_converged_and_keeps_its_best_point(t
     assert {"identified.json", "fit.png", "fitted_data.csv", "progress.log"} <= set(summary["run"]["files"])
 
 
-@pytest.mark.slow
-def test_max_runs_fit_without_scan_or_enumerate_takes_any_workers(tmp_path, data):
-    """A plain fit runs in this process: ``--workers 0`` was refused all the same."""
-    out = tmp_path / "fit"
-    assert main(["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
-                 "--set", "tissue_c=1000", "--out", str(out), "--no-progress", "--max-runs", "2", "--workers", "0"]
-                + SETS) == 1  # not converged in 2 runs: the fit ran
-    assert json.loads((out / "identified.json").read_text())["forward_runs"] == 2
-
-
-def test_max_runs_fit_past_the_time_estimate_with_allow_large(tmp_path, data, capsys, monkeypatch):
-    """The size check's refusal says "pass --allow-large", which identify did not take."""
+def test_a_plain_fit_takes_any_workers_and_allow_large(tmp_path, data, capsys, monkeypatch):
+    """A plain fit runs in this process: ``--workers 0`` was refused all the same.  And the
+    size check's refusal says "pass --allow-large", which identify did not take."""
     monkeypatch.setattr("warpballoon.scene.MAX_ESTIMATED_SECONDS", 0.0)
     out = tmp_path / "fit"
     args = ["identify", "catheter_wrinkled_lumen", "--sensors", str(data / "sensors.csv"), "--fit", "tissue_c",
-            "--set", "tissue_c=1000", "--out", str(out), "--no-progress", "--max-runs", "2"] + SETS
+            "--set", "tissue_c=1000", "--out", str(out), "--no-progress", "--max-runs", "2", "--workers", "0"] + SETS
     capsys.readouterr()
     assert main(args) == 2
     (line,) = [line for line in capsys.readouterr().err.splitlines() if line.strip()]

@@ -117,7 +117,7 @@ def test_ctrl_c_of_a_sweep_prints_one_line(tmp_path):
 
     out = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "warpballoon.cli", "sweep", "catheter_wrinkled_lumen",
-           "--grid", "thickness=0.5e-6,1e-6,1.5e-6,2e-6", "--set", "max_pressure=15000", "--set", "n_theta=96",
+           "--grid", "thickness=0.5e-6,1e-6,1.5e-6,2e-6,2.5e-6,3e-6", "--set", "max_pressure=15000",
            "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.time() + 120

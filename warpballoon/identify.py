@@ -50,7 +50,8 @@ def parse_fit(text: str, scene) -> list[str]:
     """The ``--fit`` names, each a continuous parameter of ``scene`` (BadInput otherwise)."""
     names = [n.strip() for n in text.split(",") if n.strip()]
     if not identifies(scene):
-        raise BadInput(f"scene {scene.NAME} does not support identification (it has no sensor sensitivities)")
+        raise BadInput(f"scene {scene.NAME} does not support identification (it declares no FIT_PARAMETERS, "
+                       f"data_columns and simulate_data)")
     allowed = scene.FIT_PARAMETERS
     if not names:
         raise BadInput(f"--fit names no parameter; choose from {', '.join(allowed)}")
@@ -398,6 +399,8 @@ def identify(scene, data: str, fit_text: str, sets: list[str], out, bounds: list
             elif drawn is not None:
                 result, minima = _multistart(task, p, drawn, names, bnds, client, say, out / "starts")
             else:
+                if not profiles:
+                    stack.close()  # the workers' part (a scan's) is done: the full fit runs here
                 result = fit(_simulator(scene, p, meas, names), meas, names, start, bnds, progress=say,
                              max_nfev=max_nfev, scales=scales)
             record = {k: v for k, v in result.items() if k != "fitted_values"}
@@ -417,12 +420,13 @@ def identify(scene, data: str, fit_text: str, sets: list[str], out, bounds: list
                 total = sum(row["forward_runs"] or 0 for row in minima["runs"])
             if profiles:
                 best = {n: v["value"] for n, v in record["parameters"].items()}
-                record["profiles"] = {n: _profile(task, p, n, names, best, record, bnds, client, say,
+                chosen = checked[disc[1].index(result["chosen"])] if disc else p  # the enumeration's pick
+                record["profiles"] = {n: _profile(task, chosen, n, names, best, record, bnds, client, say,
                                                   out / f"profile_{n}") for n in profiles}
                 total += sum(row["forward_runs"] or 0 for pr in record["profiles"].values() for row in pr)
             record["total_forward_runs"] = total
             record["total_wall_time_s"] = time.perf_counter() - t0
-            stack.close()  # the workers' part is done
+            stack.close()  # the workers' part is done (a no-op where it was closed already)
             reference = _reference_parameters(Path(data), names + ([disc[0]] if disc else []), scene)
             if reference:
                 record["reference_parameters"] = reference
