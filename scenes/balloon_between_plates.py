@@ -41,7 +41,7 @@ from warpballoon.studies import seed000
 from warpballoon.studies.seed000 import profile_displacements, schedule
 # FIT_PARAMETERS … simulate_data are the identification hooks the scene declares (warpballoon.protocol)
 from warpballoon.studies.squeeze import (FIT_PARAMETERS, check_identification, data_columns,  # noqa: F401
-                                         parameter_value, preinflate, simulate_data, squeeze)
+                                         data_parameters, parameter_value, preinflate, simulate_data, squeeze)
 
 NAME = "balloon_between_plates"
 COUNTS = ("fire_fallbacks", "predictor_discarded", "cutbacks", "contact_passes")  # per step, from State.extra

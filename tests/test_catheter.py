@@ -12,6 +12,9 @@ from warpballoon.studies import seed001
 
 import warpballoon.scenes.catheter_wrinkled_lumen as cwl
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("catheter")
+
 QUICK = ["growth=1.3", "max_pressure=5000", "render_at=100,300"]
 
 

@@ -17,6 +17,9 @@ from warpballoon.cli import main
 from warpballoon.scene import BadInput, execute
 from warpballoon.scenes import catheter_free_inflation, spherical_balloon
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("cli_safety")
+
 QUICK = ["--no-progress", "--set", "n=4", "--set", "material=neo_hookean", "--set", "c10=1e6"]
 
 

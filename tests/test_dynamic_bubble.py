@@ -16,6 +16,9 @@ from warpballoon.studies import seed002
 from warpballoon.studies.seed002 import compare_dynamic
 from warpballoon.scene import execute, resolve
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("dynamic_bubble")
+
 
 @pytest.fixture(scope="module")
 def bubble():

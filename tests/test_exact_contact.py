@@ -22,6 +22,9 @@ from warpballoon.solvers.loadstep import continuation
 import warpballoon.scenes.balloon_between_plates as plates
 import warpballoon.scenes.catheter_wrinkled_lumen as cwl
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("exact_contact")
+
 W = URETHRA_AVERAGE
 PDMS = Ogden((0.291e6, 3.4e3, 2.01e-5, -1.15e4), (2.17, 9.06, 34.3, -5.4))
 

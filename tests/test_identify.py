@@ -13,6 +13,9 @@ from warpballoon.materials import URETHRA_WALLS
 from warpballoon.scene import BadInput, resolve
 from warpballoon.studies.seed001 import sector_elements, tissue_wall
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("identify")
+
 # a coarse continuum case: 8 balloon elements on the half wrinkle, 2 + 6 tissue elements
 COARSE = {"tissue": "continuum", "n_theta": "48", "tissue_dense_elements": "2", "tissue_loose_elements": "6",
           "max_pressure": "400", "fine_step": "100", "free_inflation": "false"}

@@ -13,6 +13,9 @@ from warpballoon.cli import main
 from warpballoon.measurement import Measurement, curve_at
 from warpballoon.scene import resolve
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("identify_bubble")
+
 MR = {"material": "mooney_rivlin", "c10": "2.2e5", "c01": "1.5e4", "n_rings": "6"}
 SETS = ["--set", "material=mooney_rivlin", "--set", "n_rings=6"]
 
@@ -140,6 +143,7 @@ def test_starts_report_the_minima_and_a_profile_is_drawn(tmp_path, data):
     ("two_curves", "one c10"),
     ("profile_unfitted", "--profile c01"),
     ("sigma_bad", "--sigma"),
+    ("few", "a fit needs more readings than parameters"),
 ])
 def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
     rows = [("case", "step", "pressure_Pa", "volume_m3", "pole_height_m"),
@@ -154,6 +158,8 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
         rows[2] = rows[2][:2] + ("nan",) + rows[2][3:]
     if case == "two_cases":
         rows[3] = ("b",) + rows[3][1:]
+    if case == "few":  # one loaded row, pressure only: 1 reading for 2 parameters
+        rows = [tuple(v for k, v in enumerate(r) if k != 3) for r in rows[:3]]
     data = tmp_path / "data.csv"
     data.write_text("\n".join(",".join(map(str, r)) for r in rows) + "\n")
     material = "neo_hookean" if case == "c01_neo" else "mooney_rivlin"
@@ -167,3 +173,27 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys, case, message):
     assert main(args) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_data_file_is_read_as_a_spreadsheet_writes_it(tmp_path):
+    """A byte-order mark, blank lines (the line numbers of errors are the file's), spaces
+    around cells, and text or empty cells in the columns the fit does not read."""
+    from warpballoon.measurement import read_data
+    from warpballoon.scene import BadInput
+
+    spec = bubble.data_columns(resolve(bubble.PARAMETERS, {}))
+    path = tmp_path / "d.csv"
+    path.write_text("\ufeffcase,pole_height_m,pressure_Pa,iterations\n\nA, 0 ,0,\n\nA,0.01, 500 ,x\nA,0.02,900,3\n",
+                    encoding="utf-8")
+    meas = read_data(path, spec)
+    assert meas.columns == ("pressure_Pa",) and list(meas.abscissa) == [0.0, 0.01, 0.02]
+    assert list(meas.values[:, 0]) == [0.0, 500.0, 900.0]
+    path.write_text("pole_height_m,pressure_Pa\n0,0\n\n0.01,oops\n")
+    with pytest.raises(BadInput, match="line 4, column pressure_Pa: 'oops' is not a number"):
+        read_data(path, spec)
+    path.write_text("pole_height_m,pressure_Pa,\n0,0,\n0.01,5,\n")
+    with pytest.raises(BadInput, match=r"unexpected \(an empty name\)"):
+        read_data(path, spec)
+    path.write_text("pole_height_m,pressure_Pa\n-0.01,0\n0.01,5\n")
+    with pytest.raises(BadInput, match="must be >= 0; line 2 reads -0.01"):
+        read_data(path, spec)

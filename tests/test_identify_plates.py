@@ -14,6 +14,9 @@ from warpballoon.cli import main
 from warpballoon.measurement import Measurement
 from warpballoon.scene import resolve
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("identify_plates")
+
 SMALL = {"n": "12", "max_displacement": "0.03", "steps": "6", "reference": "false", "vtu": "false"}
 COLUMNS = ("plate_force_N", "pressure_Pa", "equator_radius_m")
 
@@ -43,6 +46,14 @@ def data(tmp_path_factory):
     assert main(["run", "balloon_between_plates", "--out", str(folder), "--no-progress", "--set", "material=neo_hookean",
                  "--set", "c01=0", *[f"--set={k}={v}" for k, v in SMALL.items()]]) == 0
     return folder / "observables.csv"
+
+
+def test_the_scenes_own_observables_are_a_data_file(data):
+    """Its empty cells (the force balance before contact) and reference columns are not read."""
+    from warpballoon.measurement import read_data
+
+    meas = read_data(data, plates.data_columns(resolve(plates.PARAMETERS, SMALL)))
+    assert meas.columns == COLUMNS and meas.abscissa[0] == 0.0 and meas.values[-1, 0] > 10.0
 
 
 def test_identify_recovers_c10_from_force_and_pressure(tmp_path, data):

@@ -15,6 +15,9 @@ import pytest
 
 from warpballoon.cli import main
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("isolated")
+
 QUICK = ["max_pressure=1000", "fine_step=20", "growth=1.3", "render_at=100", "n_theta=32", "free_inflation=false"]
 # a coarse continuum case (tests/test_identify.py): 8 balloon elements, 2 + 6 tissue elements
 COARSE = {"tissue": "continuum", "n_theta": "48", "tissue_dense_elements": "2", "tissue_loose_elements": "6",

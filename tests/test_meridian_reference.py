@@ -13,6 +13,9 @@ from warpballoon.materials import make_material
 from warpballoon.reference import MeridianPlates, PlatesProblem, StickSlipPlates
 from warpballoon.studies.seed000 import crossings, dividing_point
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("meridian_reference")
+
 MAT = make_material("mooney_rivlin", c10=0.9e6, c01=0.1e6)
 R, H, STRETCH = 0.05, 3e-4, 3.0
 D = 0.02  # m of plate travel: a contact angle of about 0.3 rad

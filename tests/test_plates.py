@@ -10,6 +10,9 @@ from warpballoon.scene import execute, resolve
 
 import warpballoon.scenes.balloon_between_plates as plates
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("plates")
+
 FRICTIONS = (0.0, 0.1, 0.5, float("inf"))
 # The sweep's load steps: 7 mm.  A node that has just arrived must be carried
 # (μ/κ)·penetration along before it slides (κ the tangential penalty), so the FE's slip

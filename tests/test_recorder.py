@@ -10,6 +10,9 @@ from warpballoon.materials import make_material
 from warpballoon.setups import sphere_model
 from warpballoon.solvers.loadstep import continuation
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("recorder")
+
 
 @pytest.fixture(scope="module")
 def model():

@@ -10,6 +10,9 @@ from warpballoon.materials import make_material
 from warpballoon.reference import PlatesProblem
 from warpballoon.reference.stick_slip import StickSlipPlates
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("stick_slip_reference")
+
 R, H, STRETCH = 0.05, 3e-4, 3.0
 MAT = make_material("mooney_rivlin", c10=0.9e6, c01=0.1e6)
 D = (0.0063, 0.0213, 0.0425)  # seed 000 Table 2 plate displacements, m

@@ -13,6 +13,9 @@ from warpballoon.studies.seed002 import compare_quasi_static
 from warpballoon.setups import sphere_model, tube_model
 from warpballoon.solvers.loadstep import continuation
 
+# the module's shared fixture runs once: its tests on one worker of `pytest -n 2 --dist loadgroup`
+pytestmark = pytest.mark.xdist_group("validation")
+
 R, H = 0.05, 3e-4
 
 

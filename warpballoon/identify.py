@@ -44,6 +44,7 @@ from .protocol import identifies
 from .scene import BadInput
 
 CORRELATED = 0.99  # |correlation| above which two fitted parameters are reported as not separable
+ILL_CONDITIONED = 1e10  # cond(JᵀJ) above which the fit warns (in ln θ: about 1e-5 of the parameters' scale)
 
 
 def parse_fit(text: str, scene) -> list[str]:
@@ -108,7 +109,7 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
     w = 1.0 / (np.ones(meas.values.shape[1]) if scales is None else np.asarray(scales, float))
     n_res = int(rows.sum()) * meas.values.shape[1]
     cache: dict = {}
-    log = {"forward_runs": 0, "forward_s": 0.0, "iterations": 0, "failed_runs": 0, "history": []}
+    log = {"forward_runs": 0, "forward_s": 0.0, "iterations": 0, "failed_runs": 0, "history": [], "last_error": ""}
 
     def evaluate(u):
         key = tuple(np.round(u, 15))
@@ -123,6 +124,7 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
                     raise ValueError("the forward run's readings or derivatives are not finite")
             except (RuntimeError, ValueError) as exc:  # StepFailed, no equilibrium at a trial point
                 log["failed_runs"] += 1
+                log["last_error"] = f"{type(exc).__name__}: {exc}"
                 if progress:
                     progress(f"  forward run failed at {_fmt(values)}: {exc}")
                 r, j = None, None
@@ -154,11 +156,13 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
     if progress:
         progress(f"start: {_fmt(start)}")
     t0 = time.perf_counter()
+    if evaluate(np.zeros(len(names)))[0] is None:  # not a trial point: the fit has nowhere to go from
+        raise RuntimeError(f"the forward run at the start failed: {log['last_error']}")
     res = least_squares(residual, np.zeros(len(names)), jac=jacobian, bounds=(lo, hi), method="trf",
                         x_scale=1.0, max_nfev=max_nfev, callback=callback, xtol=1e-8, ftol=1e-8, gtol=1e-8)
     r, j = evaluate(res.x)
     if r is None:
-        raise RuntimeError("the forward run failed at the final parameters")
+        raise RuntimeError(f"the forward run failed at the final parameters ({log['last_error']})")
     fitted = np.zeros_like(meas.values)  # the unloaded rows read the reference
     fitted[~rows] = meas.values[~rows]
     fitted[rows] = r.reshape(-1, meas.values.shape[1]) / w + meas.values[rows]
@@ -175,6 +179,10 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
         se, corr = np.full(k, np.inf), np.full((k, k), np.nan)
     pairs = [(names[a], names[b], float(corr[a, b])) for a in range(k) for b in range(a + 1, k)
              if abs(corr[a, b]) > CORRELATED]
+    cond = float(np.linalg.cond(jtj)) if k else 1.0
+    if progress and not cond < ILL_CONDITIONED:
+        progress(f"warning: the condition number of JᵀJ is {cond:.3g} (above {ILL_CONDITIONED:g}): the data do not "
+                 f"determine every fitted parameter; the standard errors are not to be trusted")
     if progress:
         for a_, b_, c_ in pairs:
             progress(f"warning: {a_} and {b_} are correlated {c_:+.4f} (above {CORRELATED}): the data "
@@ -182,7 +190,7 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
     return {"parameters": {nm: {"value": float(v), "standard_error": float(e), "start": float(start[nm]),
                                 "bounds": list(bounds[nm])} for nm, v, e in zip(names, values, se)},
             "correlation": np.asarray(corr).tolist(), "correlated_pairs": [list(p_) for p_ in pairs],
-            "condition_number_JtJ": float(np.linalg.cond(jtj)) if k else 1.0,
+            "condition_number_JtJ": cond,
             "noise_level": math.sqrt(s2), "rms_misfit": math.sqrt(ssr / n),
             "readings": n, "iterations": log["iterations"], "forward_runs": log["forward_runs"],
             "jacobian_evaluations": int(res.njev or 0), "failed_forward_runs": log["failed_runs"],
@@ -365,6 +373,10 @@ def identify(scene, data: str, fit_text: str, sets: list[str], out, bounds: list
         raise BadInput(f"--fit: {exc}") from None
     scan = parse_scan(scan_spec, names, bnds)
     drawn = parse_starts(starts, names, start, bnds, seed)
+    readings = int(meas.loaded.sum()) * len(meas.columns)
+    if readings <= len(names):
+        raise BadInput(f"{readings} readings (loaded rows times fitted columns) for {len(names)} fitted parameters: "
+                       f"a fit needs more readings than parameters")
     scales = residual_scales(meas, spec, parse_sigmas(sigmas or [], meas))
     if noise > 0:
         meas = add_noise(meas, noise, seed, spec.noise)
@@ -550,7 +562,8 @@ SAME_MINIMUM = 1e-3  # two fits end in one minimum when every ln θ agrees to th
 def _multistart(task: Task, p, drawn: list[dict], names, bounds, client, say, logs):
     """Fit from every drawn start on Dask; the best fit, and every distinct local minimum
     (the converged fits grouped by their end points, best first) with its misfit and how
-    many starts reached it.  A start whose fit fails is recorded, not fatal."""
+    many starts reached it.  A start whose fit fails, or is cut off by ``--max-runs``, is
+    recorded, not fatal, and makes no minimum."""
     say(f"fitting from {len(drawn)} starts (Latin hypercube in the bounds) on {len(client.nthreads())} workers")
     jobs = {f"start {k + 1}": (p, names, st, bounds) for k, st in enumerate(drawn)}
     res = _fit_all(task, jobs, client, say, logs)
@@ -561,10 +574,11 @@ def _multistart(task: Task, p, drawn: list[dict], names, bounds, client, say, lo
     if not ok:
         raise RuntimeError(f"the fit failed from every one of the {len(drawn)} starts")
     minima = []
-    for r in ok:
+    for r in (r for r in ok if r["optimizer_status"] > 0):  # a fit cut off by --max-runs is no minimum
         u = np.log(np.abs([r["parameters"][n]["value"] for n in names]))
         for m in minima:
-            tol = np.maximum(SAME_MINIMUM, 2.0 * np.asarray(m["relative_standard_errors"]))
+            rel = np.asarray(m["relative_standard_errors"], float)
+            tol = np.maximum(SAME_MINIMUM, 2.0 * np.where(np.isfinite(rel), rel, 0.0))
             if np.all(np.abs(u - m["_u"]) <= tol):
                 m["starts"] += 1
                 break
@@ -575,16 +589,19 @@ def _multistart(task: Task, p, drawn: list[dict], names, bounds, client, say, lo
                                                         abs(r["parameters"][n]["value"]) for n in names]})
     for m in minima:
         del m["_u"]
-    say(f"{len(minima)} distinct minima from {len(ok)} fits ({len(drawn) - len(ok)} failed); the best: "
-        f"rms misfit {minima[0]['rms_misfit']:.4e}")
+    converged = sum(m["starts"] for m in minima)
+    say(f"{len(minima)} distinct minima from {converged} converged fits ({len(ok) - converged} cut off by --max-runs, "
+        f"{len(drawn) - len(ok)} failed); the best fit: rms misfit {ok[0]['rms_misfit']:.4e}")
     return ok[0], {"count": len(drawn), "failed": len(drawn) - len(ok), "minima": minima, "runs": runs}
 
 
 def _profile(task: Task, p, name, names, best: dict, record: dict, bounds, client, say, logs, n: int = 9):
     """The profile of one fitted parameter: the misfit at n values around its optimum (over
-    ±max(3 standard errors, 5 %), log-spaced, inside the bounds), the others fitted at each."""
+    ±max(3 standard errors, 5 %) in ln θ, at most ±1, log-spaced, inside the bounds), the
+    others fitted at each."""
     v = best[name]
-    half = max(3.0 * record["parameters"][name]["standard_error"] / abs(v), 0.05)
+    rel = record["parameters"][name]["standard_error"] / abs(v)
+    half = min(max(3.0 * rel, 0.05), 1.0) if math.isfinite(rel) else 0.05  # at most a factor e either way
     lo, hi = sorted(abs(b) for b in bounds[name])
     values = [math.copysign(x, v) for x in np.geomspace(max(abs(v) * math.exp(-half), lo * (1 + 1e-6)),
                                                         min(abs(v) * math.exp(half), hi * (1 - 1e-6)), n)]
@@ -597,13 +614,13 @@ def _profile(task: Task, p, name, names, best: dict, record: dict, bounds, clien
     return [_row({name: x}, res[label], rest) for x, label in zip(values, jobs)]
 
 
-def _reference_parameters(sensors: Path, names: list[str], scene) -> dict | None:
+def _reference_parameters(data: Path, names: list[str], scene) -> dict | None:
     """The true parameters of synthetic data: those of the run whose ``summary.json`` sits
-    beside the sensors file (None when there is none)."""
+    beside the data file (None when there is none)."""
     import json
 
     try:
-        s = json.loads((sensors.parent / "summary.json").read_text())
+        s = json.loads((data.parent / "summary.json").read_text())
         prm = s["parameters"]
         return {n: scene.parameter_value(prm, n) if n in scene.FIT_PARAMETERS else prm[n] for n in names}
     except (OSError, ValueError, KeyError, TypeError):

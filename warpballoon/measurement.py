@@ -37,23 +37,18 @@ class Measurement:
         """The rows with an abscissa above 0 (the reference row at 0 is not fitted)."""
         return self.abscissa > 0
 
-    def column(self, name: str) -> np.ndarray:
-        """One fitted or reported column (S,)."""
-        if name in self.columns:
-            return self.values[:, self.columns.index(name)]
-        return self.reported[:, self.reported_columns.index(name)]
-
 
 def read_data(path, spec: DataColumns, flag: str = "--data") -> Measurement:
     """Read and check a data file against ``spec``: every needed column present, no column
     the scene does not know (a misspelt optional column would otherwise be dropped
-    unseen), each name once; numbers only, no NaN or inf; the abscissa >= 0 and strictly
+    unseen), each name once; numbers in the columns it reads (the others may hold anything),
+    no NaN or inf; blank lines skipped, line numbers as in the file; the abscissa >= 0 and strictly
     increasing; at least two rows and one above 0; reported ``*_contact`` flags 0 or 1; a
     ``case`` column, if any, with one value.  Raises BadInput naming the file, the line and
     the column."""
     path = Path(path)
     try:
-        with open(path, newline="") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:  # utf-8-sig: a spreadsheet's byte-order mark
             rows = list(csv.reader(fh))
     except (OSError, UnicodeDecodeError) as exc:
         raise BadInput(f"{flag} {path}: cannot read it ({getattr(exc, 'strerror', None) or exc})") from None
@@ -63,41 +58,50 @@ def read_data(path, spec: DataColumns, flag: str = "--data") -> Measurement:
     needed = [spec.abscissa, *spec.fitted, *spec.reported]
     known = set(needed) | set(spec.optional) | set(spec.ignored) | {"step", "case"}
     missing = [c for c in needed if c not in header]
-    extra = [c for c in header if c not in known and not any(c.endswith(e) for e in spec.ignored_endings)]
+    extra = [c or "(an empty name)" for c in header
+             if c not in known and not (c and any(c.endswith(e) for e in spec.ignored_endings))]
     if missing or extra or len(set(header)) != len(header):
         parts = [f"missing {', '.join(missing)}" if missing else "", f"unexpected {', '.join(extra)}" if extra else "",
                  "repeated column names" if len(set(header)) != len(header) else ""]
         more = f" and optionally {', '.join(spec.optional)}" if spec.optional else ""
         raise BadInput(f"{flag} {path}: {'; '.join(p for p in parts if p)}. The scene reads the columns "
                        f"{', '.join(needed)}{more}")
-    body = [r for r in rows[1:] if r]
+    body = [(i, r) for i, r in enumerate(rows[1:], start=2) if any(c.strip() for c in r)]  # (file line, cells)
     if len(body) < 2:
         raise BadInput(f"{flag} {path} has {len(body)} data rows; at least 2 are needed")
-    read = [h for h in header if h in known and h != "case"]
-    table = np.empty((len(body), len(read)))
-    for i, r in enumerate(body, start=2):
+    # only the columns the fit reads are numbers: the others (a scene's own outputs) may be empty
+    used = [spec.abscissa, *spec.fitted, *[c for c in spec.optional if c in header], *spec.reported]
+    table = np.empty((len(body), len(used)))
+    first_case = None
+    for k, (i, r) in enumerate(body):
         if len(r) != len(header):
             raise BadInput(f"{flag} {path}, line {i}: {len(r)} values for {len(header)} columns")
-        cells = dict(zip(header, r))
-        for j, h in enumerate(read):
+        cells = {h: c.strip() for h, c in zip(header, r)}
+        for j, h in enumerate(used):
             try:
-                table[i - 2, j] = float(cells[h])
+                table[k, j] = float(cells[h])
             except ValueError:
                 raise BadInput(f"{flag} {path}, line {i}, column {h}: {cells[h]!r} is not a number") from None
-        if "case" in cells and cells["case"] != dict(zip(header, body[0]))["case"]:
-            raise BadInput(f"{flag} {path}, line {i}: a second case ({cells['case']!r}); fit one case per file")
-    col = {h: table[:, k] for k, h in enumerate(read)}
-    used = [spec.abscissa, *spec.fitted, *[c for c in spec.optional if c in col], *spec.reported]
-    bad = ~np.isfinite(np.column_stack([col[c] for c in used]))
+        if "case" in cells:
+            first_case = cells["case"] if first_case is None else first_case
+            if cells["case"] != first_case:
+                raise BadInput(f"{flag} {path}, line {i}: a second case ({cells['case']!r} after {first_case!r}); "
+                               f"fit one case per file")
+    lines = [i for i, _ in body]
+    col = {h: table[:, k] for k, h in enumerate(used)}
+    bad = ~np.isfinite(table)
     if bad.any():
-        i, j = np.argwhere(bad)[0]
-        raise BadInput(f"{flag} {path}: {int(bad.sum())} NaN or infinite values, the first at line {i + 2}, "
+        k, j = np.argwhere(bad)[0]
+        raise BadInput(f"{flag} {path}: {int(bad.sum())} NaN or infinite values, the first at line {lines[k]}, "
                        f"column {used[j]}")
     a = col[spec.abscissa]
-    if np.any(a < 0) or np.any(np.diff(a) <= 0):
-        k = int(np.flatnonzero(np.diff(a) <= 0)[0]) + 1 if np.any(np.diff(a) <= 0) else int(np.argmin(a))
-        raise BadInput(f"{flag} {path}: {spec.abscissa} must be >= 0 and strictly increasing (one row per reading); "
-                       f"line {k + 2} reads {a[k]:g} after {a[k - 1] if k else float('nan'):g}")
+    if np.any(a < 0):
+        k = int(np.flatnonzero(a < 0)[0])
+        raise BadInput(f"{flag} {path}: {spec.abscissa} must be >= 0; line {lines[k]} reads {a[k]:g}")
+    if np.any(np.diff(a) <= 0):
+        k = int(np.flatnonzero(np.diff(a) <= 0)[0]) + 1
+        raise BadInput(f"{flag} {path}: {spec.abscissa} must be strictly increasing (one row per reading); "
+                       f"line {lines[k]} reads {a[k]:g} after {a[k - 1]:g}")
     if not np.any(a > 0):
         raise BadInput(f"{flag} {path}: no row with {spec.abscissa} above 0")
     fitted = [*spec.fitted, *[c for c in spec.optional if c in col]]

@@ -46,7 +46,7 @@ IDENTIFICATION_OPTIONAL = {
     "check_identification": "check_identification(p): what an identification needs beyond check",
     "with_parameters": "with_parameters(p, values) -> p with the fitted values set (default: {**p, **values})",
     "data_parameters": "data_parameters(p, sets, meas) -> extra --set strings the data fixes (e.g. max_pressure)",
-    "lumped_identification": "lumped_identification(p, meas, sensors, out, record): a closed-form "
+    "lumped_identification": "lumped_identification(p, meas, data, out, record): a closed-form "
                              "identification beside the fit",
 }
 

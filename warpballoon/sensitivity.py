@@ -84,13 +84,15 @@ def equilibrium_derivatives(model: Model, state: State, perts: list[Perturbation
     """(dx/dθ (k, n, 3), dp/dθ (k,)) at the converged ``state`` of a step under ``control``.
 
     Under pressure control dp/dθ = 0.  Under volume control (V(x) = V*) or an enclosed gas
-    (V(x) = G(p), G' = dV/dp of the gas law, which θ does not change) the pressure is an
-    unknown, and the step's bordered tangent is solved instead (module notes):
+    (V(x) = G(p; θ), G' = dV/dp of the gas law) the pressure is an unknown, and the step's
+    bordered tangent is solved instead (module notes):
 
         [Kₜ  −b; −bᵀ  G'] [dq/dθ; dp/dθ] = [Tᵀ ∂f/∂θ; −∂G/∂θ],   b = Tᵀ ∂V/∂x,
 
     ``volume_derivative`` (k,) being ∂G/∂θ at the step's pressure, m³ per parameter unit
-    (a gas charged at a pressure θ sets: the plates' pre-inflated balloon; default 0).
+    (a gas charged at a pressure θ sets: the plates' pre-inflated balloon; default 0).  A
+    parameter that moves the held components (a geometry) would add ∇V·dx_held/dθ to the
+    border: refused under volume or gas control (ValueError), as no scene needs it.
     """
     if model.path_dependent():
         raise ValueError("sensitivities of a path with history-dependent terms (friction, the multipliers of "
@@ -105,6 +107,10 @@ def equilibrium_derivatives(model: Model, state: State, perts: list[Perturbation
         if control.mode == "pressure":
             dq, dp = solver.solve(rhs).reshape(t.shape[1], len(perts)), np.zeros(len(perts))
         else:
+            moved = [p.name for p in perts if np.any(held_offset(model, p.plus) != held_offset(model, p.minus))]
+            if moved:
+                raise ValueError(f"{', '.join(moved)} moves the held boundary, which the volume constraint's "
+                                 f"sensitivity does not follow: not supported under volume or gas control")
             b = t.T @ model.volume_gradient(state.x).ravel()
             g = 0.0 if control.mode == "volume" else float(control.gas.dvolume_dp(state.pressure))
             y = solver.solve(np.column_stack([rhs, b])).reshape(t.shape[1], len(perts) + 1)

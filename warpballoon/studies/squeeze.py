@@ -102,8 +102,9 @@ def squeeze(p: dict, mu: float, record: dict | None = None, progress: bool = Fal
 
 # ---- identification ---------------------------------------------------------------------
 COLUMNS = ("plate_force_N", "pressure_Pa", "equator_radius_m")
+MAX_STRETCH = 8.0  # a rubber balloon bursts well before (latex: about 6)
 FIT_PARAMETERS = {"c10": lambda p: (0.0, np.inf), "c01": lambda p: (0.0, np.inf),
-                  "stretch": lambda p: (1.0, np.inf)}
+                  "stretch": lambda p: (1.0, MAX_STRETCH)}
 
 
 def parameter_value(p: dict, name: str) -> float:
@@ -125,6 +126,13 @@ def check_identification(p: dict) -> None:
         raise ValueError("identification needs contact=penalty: its sensitivities do not follow the multipliers yet")
     if p["gas"] == "constant":
         raise ValueError("identification needs a sealed gas (gas=isothermal or adiabatic), not gas=constant")
+
+
+def data_parameters(p: dict, sets: list[str], meas) -> list[str]:
+    """The model's ``max_displacement`` is the data's last travel, so that the scene's check
+    refuses data the plates cannot reach (and its ``steps`` size the steps between the
+    data's travels)."""
+    return [f"max_displacement={float(meas.abscissa[-1])!r}"]
 
 
 def data_columns(p: dict) -> DataColumns:
