@@ -559,6 +559,30 @@ def _scan(task: Task, p, scan, names, start, bounds, client, say, logs):
 SAME_MINIMUM = 1e-3  # two fits end in one minimum when every ln θ agrees to this (or to 2 standard errors)
 
 
+def distinct_minima(fits: list[dict], names: list[str]) -> list[dict]:
+    """The distinct local minima of ``fits`` (fit records, best first): a converged fit
+    (optimizer status > 0; one cut off by ``--max-runs`` is no minimum) joins the first
+    minimum whose end point agrees in every ln θ to :data:`SAME_MINIMUM` or to two of that
+    minimum's relative standard errors (an infinite one counts as 0), else makes a new one.
+    Each: its misfit, values, relative standard errors and how many starts reached it."""
+    minima, ends = [], []
+    for r in fits:
+        if not r["optimizer_status"] > 0:
+            continue
+        u = np.log(np.abs([r["parameters"][n]["value"] for n in names]))
+        for m, end in zip(minima, ends):
+            rel = np.asarray(m["relative_standard_errors"], float)
+            if np.all(np.abs(u - end) <= np.maximum(SAME_MINIMUM, 2.0 * np.where(np.isfinite(rel), rel, 0.0))):
+                m["starts"] += 1
+                break
+        else:
+            ends.append(u)
+            minima.append({"rms_misfit": r["rms_misfit"], "starts": 1, **{n: r["parameters"][n]["value"] for n in names},
+                           "relative_standard_errors": [r["parameters"][n]["standard_error"] /
+                                                        abs(r["parameters"][n]["value"]) for n in names]})
+    return minima
+
+
 def _multistart(task: Task, p, drawn: list[dict], names, bounds, client, say, logs):
     """Fit from every drawn start on Dask; the best fit, and every distinct local minimum
     (the converged fits grouped by their end points, best first) with its misfit and how
@@ -573,22 +597,7 @@ def _multistart(task: Task, p, drawn: list[dict], names, bounds, client, say, lo
     ok = sorted((r for r in res.values() if r is not None), key=lambda r: r["rms_misfit"])
     if not ok:
         raise RuntimeError(f"the fit failed from every one of the {len(drawn)} starts")
-    minima = []
-    for r in (r for r in ok if r["optimizer_status"] > 0):  # a fit cut off by --max-runs is no minimum
-        u = np.log(np.abs([r["parameters"][n]["value"] for n in names]))
-        for m in minima:
-            rel = np.asarray(m["relative_standard_errors"], float)
-            tol = np.maximum(SAME_MINIMUM, 2.0 * np.where(np.isfinite(rel), rel, 0.0))
-            if np.all(np.abs(u - m["_u"]) <= tol):
-                m["starts"] += 1
-                break
-        else:
-            minima.append({"_u": u, "rms_misfit": r["rms_misfit"], "starts": 1,
-                           **{n: r["parameters"][n]["value"] for n in names},
-                           "relative_standard_errors": [r["parameters"][n]["standard_error"] /
-                                                        abs(r["parameters"][n]["value"]) for n in names]})
-    for m in minima:
-        del m["_u"]
+    minima = distinct_minima(ok, names)
     converged = sum(m["starts"] for m in minima)
     say(f"{len(minima)} distinct minima from {converged} converged fits ({len(ok) - converged} cut off by --max-runs, "
         f"{len(drawn) - len(ok)} failed); the best fit: rms misfit {ok[0]['rms_misfit']:.4e}")
