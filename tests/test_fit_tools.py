@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from warpballoon.identify import distinct_minima, fit, parse_starts
+from warpballoon.identify import distinct_minima, fit, parse_scan, parse_starts
 from warpballoon.measurement import Measurement, parse_sigmas, residual_scales
 from warpballoon.protocol import DataColumns
 from warpballoon.scene import BadInput
@@ -60,3 +60,11 @@ def test_residual_scales_and_sigmas():
     for bad in ("q=-1", "q=nan", "r=1", "q"):
         with pytest.raises(BadInput, match="--sigma"):
             parse_sigmas([bad], meas)
+
+
+def test_a_scan_of_a_negative_parameter():
+    name, values = parse_scan("b=-4:-1:3", ["a", "b"], {"a": (0.0, math.inf), "b": (-10.0, 0.0)})
+    assert name == "b" and values == pytest.approx([-4.0, -2.0, -1.0])
+    for bad in ("b=-1:1:3", "b=-20:-1:3", "b=-4:-1:1", "b=0:1:3"):
+        with pytest.raises(BadInput, match="--scan"):
+            parse_scan(bad, ["a", "b"], {"a": (0.0, math.inf), "b": (-10.0, 0.0)})

@@ -241,7 +241,8 @@ def with_parameters(scene, p: dict, values: dict) -> dict:
 
 
 def parse_scan(spec: str | None, names: list[str], bounds: dict) -> tuple[str, list[float]] | None:
-    """``--scan name=low:high:n``: n values of a fitted parameter, geometrically spaced."""
+    """``--scan name=low:high:n``: n values of a fitted parameter, geometrically spaced (a
+    negative parameter, such as an Ogden α, between two negative values)."""
     if not spec:
         return None
     name, sep, rng = spec.partition("=")
@@ -255,8 +256,9 @@ def parse_scan(spec: str | None, names: list[str], bounds: dict) -> tuple[str, l
     except ValueError:
         raise BadInput(f"--scan {spec!r}: LOW:HIGH:N must be two numbers and an integer") from None
     blo, bhi = bounds[name]
-    if not (0 < lo < hi and n >= 2 and blo < lo and hi < bhi):
-        raise BadInput(f"--scan {spec!r}: need 0 < LOW < HIGH inside the bounds ({blo:g}, {bhi:g}) and N >= 2")
+    if not (lo < hi and lo * hi > 0 and n >= 2 and blo < lo and hi < bhi):
+        raise BadInput(f"--scan {spec!r}: need LOW < HIGH of one sign (not 0) inside the bounds ({blo:g}, {bhi:g}) "
+                       f"and N >= 2")
     return name, list(np.geomspace(lo, hi, n))
 
 
