@@ -650,7 +650,7 @@ def plan(quick: bool) -> list[Sweep]:
     the 0.5 µm balloon in the 12-wrinkle lumen with both tissue sets, on a coarse mesh."""
     if quick:
         return [Sweep("continuum", "catheter_wrinkled_lumen", ["tissue_set=average,sample1"],
-                      ["tissue=continuum", "wrinkles=12", "n_theta=48", "fine_step=40", "max_pressure=6000",
+                      ["tissue=continuum", "wrinkles=12", "n_theta=48", "fine_step=80", "max_pressure=6000",
                        "render_at=100", "free_inflation=false"])]
     sets = ["tissue=continuum"]
     return [Sweep("continuum", "catheter_wrinkled_lumen", [f"thickness={','.join(THICKNESSES)}", "wrinkles=8,12,16"],
