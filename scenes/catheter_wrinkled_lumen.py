@@ -35,7 +35,8 @@ from warpballoon.contact import ContactTerm, contact_forces_kernel
 from warpballoon.io import write_table
 from warpballoon.materials import URETHRA_WALLS, Ogden
 from warpballoon.cli import script_main
-from warpballoon.scene import CONTACT_PARAMETERS, Param, contact_enforcement, default_of, ignored, length, one_of, positive
+from warpballoon.scene import (CONTACT_PARAMETERS, Param, contact_enforcement, default_of, ignored, length, one_of,
+                               positive, require)
 from warpballoon.sensing import maxima
 from warpballoon.setups import inflation, tube_mesh, tube_model
 from warpballoon.solvers.loadstep import continuation
@@ -91,11 +92,6 @@ PARAMETERS = [
 ]
 
 
-def _require(ok: bool, message: str) -> None:
-    if not ok:
-        raise ValueError(message)
-
-
 def check(p: dict) -> None:
     length(p, "mean_radius", "distance", "thickness")
     positive(p, "max_pressure", "fine_step", "penetration")
@@ -107,37 +103,37 @@ def check(p: dict) -> None:
     else:
         ignored(p, PARAMETERS, ["penetration", "contact", "contact_tolerance"],
                 "tissue=compliant (its wall law sets the give)", "tissue=rigid or tissue=continuum")
-    _require(0 <= p["aspect"] < p["mean_radius"] - p["distance"],
+    require(0 <= p["aspect"] < p["mean_radius"] - p["distance"],
              f"aspect must lie in [0, mean_radius - distance), got {p['aspect']} m")
     one_of(p, "tissue", ("rigid", "compliant", "continuum"))
-    _require(not p["wrinkles"] < 0, f"wrinkles must be >= 0, got {p['wrinkles']}")
-    _require(not (p["wrinkles"] < 2 and p["aspect"] > 0),
+    require(not p["wrinkles"] < 0, f"wrinkles must be >= 0, got {p['wrinkles']}")
+    require(not (p["wrinkles"] < 2 and p["aspect"] > 0),
              f"wrinkles must be >= 2 (or aspect = 0 for a round lumen), got {p['wrinkles']}")
     if tissue == "continuum":
         seed001.check_continuum(p, MAX_AXIAL_STRETCH)
     one_of(p, "tissue_set", sorted(URETHRA_WALLS))
     for key in TISSUE_CONSTANTS:
-        _require(p[key] >= 0, f"{key} must be positive (or 0 for the tissue_set value), got {p[key]}")
-        _require(not (p[key] > 0 and tissue == "rigid"),
+        require(p[key] >= 0, f"{key} must be positive (or 0 for the tissue_set value), got {p[key]}")
+        require(not (p[key] > 0 and tissue == "rigid"),
                  f"{key} sets the tissue law: use it with tissue=compliant or tissue=continuum")
     if tissue == "rigid":
         ignored(p, PARAMETERS, ["tissue_set"], "tissue=rigid", "tissue=compliant or tissue=continuum")
     one_of(p, "wall_law", ("tube", "ring"))
-    _require(all(0.0 <= a <= 90.0 for a in p["sensor_angles"]) and 0.0 < p["sensor_width"] <= 90.0,
+    require(all(0.0 <= a <= 90.0 for a in p["sensor_angles"]) and 0.0 < p["sensor_width"] <= 90.0,
              "sensor_angles must lie in [0, 90] deg (the quarter) and sensor_width in (0, 90] deg")
-    _require(not (p["n_theta"] < 8 or p["growth"] <= 1.0), "n_theta must be >= 8 and growth > 1")
+    require(not (p["n_theta"] < 8 or p["growth"] <= 1.0), "n_theta must be >= 8 and growth > 1")
     fine_steps = min(p["fine_until"], p["max_pressure"]) / p["fine_step"]
-    _require(not fine_steps > MAX_FINE_STEPS,  # before the schedule is built: 1e-9 Pa asked for 14.6 TiB
+    require(not fine_steps > MAX_FINE_STEPS,  # before the schedule is built: 1e-9 Pa asked for 14.6 TiB
              f"fine_step {p['fine_step']} Pa makes {fine_steps:.3g} steps up to fine_until; at most {MAX_FINE_STEPS:g}")
-    _require(p["fine_until"] >= 0 and all(v >= 0 for v in p["render_at"]),
+    require(p["fine_until"] >= 0 and all(v >= 0 for v in p["render_at"]),
              f"fine_until and render_at must be >= 0 Pa, got {p['fine_until']} and {p['render_at']}")
     beyond = [v for v in p["render_at"] if v > p["max_pressure"]]
-    _require(not beyond or p["render_at"] == default_of(PARAMETERS, "render_at"),
+    require(not beyond or p["render_at"] == default_of(PARAMETERS, "render_at"),
              f"render_at {beyond} Pa lies beyond max_pressure = {p['max_pressure']} Pa: never reached")
     Ogden(p["mu"], p["alpha"])
     if tissue == "continuum":  # last: it solves the pre-stretch (cached for the run)
         tip = float(prestretched(p).lumen_radii.min())
-        _require(p["distance"] < 0.5 * tip, f"distance {p['distance']} m leaves no room for the balloon: the "
+        require(p["distance"] < 0.5 * tip, f"distance {p['distance']} m leaves no room for the balloon: the "
                  f"pre-stretched lumen's innermost point is at {tip:.4g} m from the axis")
 
 

@@ -177,6 +177,12 @@ def at_least(p: dict, key: str, low) -> None:
         raise BadInput(f"{key} must be >= {low}, got {p[key]}")
 
 
+def require(ok: bool, message: str) -> None:
+    """A check of a scene's parameters: ValueError with ``message`` unless ``ok``."""
+    if not ok:
+        raise ValueError(message)
+
+
 def one_of(p: dict, key: str, choices) -> None:
     if p[key] not in choices:
         raise BadInput(f"{key} must be one of {', '.join(map(str, choices))}; got {p[key]!r}")

@@ -27,7 +27,7 @@ from ..papers import cite
 from ..plots import plot_curves, plot_panels, render_cross_sections
 from ..reference import cylinder_hoop_stretch, cylinder_pressure
 from ..protocol import DataColumns
-from ..scene import BadInput, one_of
+from ..scene import BadInput, one_of, require
 from ..sensing import StrainSensors, contact_measures, lumped_estimates, nodal_contact, nodal_gaps, tissue_measures
 from ..sensitivity import Perturbation, path_sensitivities
 from ..solvers.loadstep import StepFailed, continuation
@@ -325,29 +325,24 @@ FIT_PARAMETERS = {
 }
 
 
-def _require(ok: bool, message: str) -> None:
-    if not ok:
-        raise ValueError(message)
-
-
 def check_continuum(p: dict, max_axial_stretch: float) -> None:
     """The continuum tissue's parameters (``tissue=continuum``), before anything runs:
     ValueError naming the parameter, its value and what is allowed."""
-    _require(0 < p["axial_stretch"] <= max_axial_stretch, f"axial_stretch must be positive and at most "
+    require(0 < p["axial_stretch"] <= max_axial_stretch, f"axial_stretch must be positive and at most "
              f"{max_axial_stretch:g} (the tissue parameters were fitted near 1.3), got {p['axial_stretch']}")
     one_of(p, "lumen_curve", CURVES)
-    _require(p["dense_thickness"] > 0 and p["bulk_modulus"] > 0,
+    require(p["dense_thickness"] > 0 and p["bulk_modulus"] > 0,
              "dense_thickness and bulk_modulus must be positive")
     edge = p["mean_radius"] + p["aspect"] + p["dense_thickness"]
-    _require(p["outer_radius"] > edge,
+    require(p["outer_radius"] > edge,
              f"outer_radius {p['outer_radius']} m lies inside the dense layer (its outer edge reaches {edge} m)")
-    _require(not p["aspect"] >= p["dense_thickness"], f"aspect {p['aspect']} m exceeds the dense layer "
+    require(not p["aspect"] >= p["dense_thickness"], f"aspect {p['aspect']} m exceeds the dense layer "
              f"({p['dense_thickness']} m): the folds would reach through it (the lumen r(θ) > 0 is a polar curve "
              f"and cannot cross itself while aspect < mean_radius - distance)")
     for key in ("tissue_dense_elements", "tissue_loose_elements"):
-        _require(not int(p[key]) < 1, f"{key} must be >= 1, got {p[key]}")
+        require(not int(p[key]) < 1, f"{key} must be >= 1, got {p[key]}")
     loose = p["outer_radius"] - (p["mean_radius"] + p["dense_thickness"])
-    _require(not loose <= p["dense_thickness"] / p["tissue_dense_elements"],
+    require(not loose <= p["dense_thickness"] / p["tissue_dense_elements"],
              f"the loose layer ({loose:.3g} m from the mean dense edge to outer_radius) is thinner than one "
              f"dense-layer element: move outer_radius out")
 
