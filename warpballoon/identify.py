@@ -638,6 +638,15 @@ def _reference_parameters(data: Path, names: list[str], scene) -> dict | None:
         return None
 
 
+UNITS = {"m": "m", "Pa": "Pa", "N": "N", "m3": "m³", "m2": "m²", "s": "s"}
+
+
+def _label(column: str) -> str:
+    """A column's name for an axis: ``pole_height_m`` → "pole height [m]"."""
+    stem, _, unit = column.rpartition("_")
+    return f"{stem.replace('_', ' ')} [{UNITS[unit]}]" if stem and unit in UNITS else column.replace("_", " ")
+
+
 def plot_fit(path: Path, meas: Measurement, fitted: np.ndarray, record: dict) -> None:
     """Measured (points) against fitted (lines) readings over the abscissa, one panel per
     distinct column (mirror images of one sensor read alike and share a panel)."""
@@ -649,13 +658,15 @@ def plot_fit(path: Path, meas: Measurement, fitted: np.ndarray, record: dict) ->
         if any(np.allclose(fitted[:, k], fitted[:, j], rtol=1e-9, atol=1e-12) for j in seen):
             continue
         seen.append(k)
-        panels.append({"title": col.replace("_strain", "").replace("sensor_", "sensor "),
+        panels.append({"title": col.replace("_strain", "").replace("sensor_", "sensor ") if col.endswith("_strain")
+                       else _label(col),
                        "curves": [{"x": x, "y": meas.values[:, k], "label": "measured", "color": "k",
                                    "linestyle": "none", "marker": "."},
                                   {"x": x, "y": fitted[:, k], "label": "fitted", "color": "C3"}]})
     values = ", ".join(f"{n} {v['value']:.4g} ± {v['standard_error']:.2g}" for n, v in record["parameters"].items())
-    xlabel = "pressure [kPa]" if meas.abscissa_name == "pressure_Pa" else meas.abscissa_name
-    plot_panels(path, panels, xlabel, "reading (SI units)", f"Identified: {values}")
+    xlabel = "pressure [kPa]" if meas.abscissa_name == "pressure_Pa" else _label(meas.abscissa_name)
+    ylabel = "strain [-]" if all(c.endswith("_strain") for c in meas.columns) else "reading (the panel's unit)"
+    plot_panels(path, panels, xlabel, ylabel, f"Identified: {values}")
 
 
 def plot_profile(path: Path, name: str, profile: list[dict], record: dict) -> None:
@@ -664,7 +675,7 @@ def plot_profile(path: Path, name: str, profile: list[dict], record: dict) -> No
 
     ok = [row for row in profile if row["rms_misfit"] is not None]
     best = record["parameters"][name]["value"]
-    plot_curves(path, f"{name} (SI units)", "rms of the scaled residuals [-]",
+    plot_curves(path, f"{name} (SI unit)", "rms of the scaled residuals [-]",
                 [{"x": [r[name] for r in ok], "y": [r["rms_misfit"] for r in ok], "label": "profile (others refitted)",
                   "color": "C0"},
                  {"x": [best], "y": [record["rms_misfit"]], "label": "the fit", "style": "points", "color": "C3"}],
