@@ -29,7 +29,6 @@ from warpballoon.bending import bending_forces_kernel
 from warpballoon.colliders import query_kernel
 from warpballoon.contact import SLIP, STICK, TANGENTIAL_PENALTY, contact_forces_kernel
 from warpballoon.io import Recorder
-from warpballoon.materials import make_material
 from warpballoon.model import Control
 from warpballoon.plots import render_surface
 from warpballoon.reference import PlatesReferences
@@ -41,7 +40,8 @@ from warpballoon.studies import seed000
 from warpballoon.studies.seed000 import profile_displacements, schedule
 # FIT_PARAMETERS … simulate_data are the identification hooks the scene declares (warpballoon.protocol)
 from warpballoon.studies.squeeze import (FIT_PARAMETERS, check_identification, data_columns,  # noqa: F401
-                                         data_parameters, parameter_value, preinflate, simulate_data, squeeze)
+                                         data_parameters, material_of, parameter_value, preinflate, simulate_data,
+                                         squeeze)
 
 NAME = "balloon_between_plates"
 COUNTS = ("fire_fallbacks", "predictor_discarded", "cutbacks", "contact_passes")  # per step, from State.extra
@@ -119,7 +119,7 @@ def check(p: dict) -> None:
     bad = [d for d in profile_displacements(p) if not (0 <= d <= p["max_displacement"] + 1e-12)]
     if bad:
         raise ValueError(f"profile_at {bad} m must lie within [0, max_displacement = {p['max_displacement']}] m")
-    mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
+    mat = material_of(p)
     if p["gas"] == "constant":
         limit = seed000.constant_pressure_limit(mat, p)
         if limit is not None and p["max_displacement"] > limit[0]:
@@ -202,7 +202,7 @@ def run_one(p: dict, mu: float, out: Path, refs: PlatesReferences | None, progre
 
 
 def run(p: dict, out: Path, progress: bool = True) -> dict:
-    mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
+    mat = material_of(p)
     mus = p["friction"]
     at_angle = seed000.contact_angle_references(mat, p, mus) if p["profile_at_contact_angle"] else {}
     travel = {mu: s.plate_displacement + p["plate_start_gap"] for mu, s in at_angle.items()}

@@ -106,7 +106,7 @@ def fit(simulate: Callable, meas: Measurement, names: list[str], start: dict, bo
     lo, hi = ends[:, 0], ends[:, 1]
     to_theta = lambda u: theta0 * np.exp(u)  # noqa: E731
     rows = meas.loaded
-    w = 1.0 / (np.ones(meas.values.shape[1]) if scales is None else np.asarray(scales, float))
+    w = _weights(meas, scales)
     n_res = int(rows.sum()) * meas.values.shape[1]
     cache: dict = {}
     log = {"forward_runs": 0, "forward_s": 0.0, "iterations": 0, "failed_runs": 0, "history": [], "last_error": ""}
@@ -226,11 +226,15 @@ def _candidate(scene_name: str, p: dict, meas: Measurement, names: list[str], st
     return {**result, "log": "".join(line + "\n" for line in lines)}
 
 
+def _weights(meas: Measurement, scales=None) -> np.ndarray:
+    """What each fitted column's residuals are multiplied by: 1 / its scale (default 1)."""
+    return 1.0 / (np.ones(meas.values.shape[1]) if scales is None else np.asarray(scales, float))
+
+
 def misfit_at(scene, p: dict, meas: Measurement, scales=None) -> dict:
     """The rms of the scaled residuals of one forward run at ``p`` (no parameter fitted)."""
     values = scene.simulate_data(p, meas, ())["values"]
-    w = 1.0 / (np.ones(meas.values.shape[1]) if scales is None else np.asarray(scales, float))
-    r = ((values - meas.values)[meas.loaded] * w).ravel()
+    r = ((values - meas.values)[meas.loaded] * _weights(meas, scales)).ravel()
     return {"rms_misfit": float(np.sqrt(np.mean(r ** 2))), "parameters": {}, "forward_runs": 1}
 
 
@@ -312,6 +316,17 @@ def parse_enumerate(spec: str | None, scene, sets: list[str]) -> tuple[str, list
     return name, cands
 
 
+@dataclass(frozen=True)
+class Task:
+    """What every fit of one identification shares: the scene, the data, the residual
+    scales and the forward-run budget of a fit."""
+
+    scene: object
+    meas: Measurement
+    scales: np.ndarray
+    max_nfev: int
+
+
 def identify(scene, data: str, fit_text: str, sets: list[str], out, bounds: list[str] | None = None,
              enumerate_spec: str | None = None, noise: float = 0.0, seed: int = 0, workers: int = 2,
              scheduler: str | None = None, overwrite: bool = False, progress: bool = True,
@@ -337,8 +352,6 @@ def identify(scene, data: str, fit_text: str, sets: list[str], out, bounds: list
     if wrong or len(set(profiles)) != len(profiles):
         raise BadInput(f"--profile {', '.join(wrong) or 'twice'}: name each fitted parameter once "
                        f"({', '.join(names)})")
-    if starts < 1:
-        raise BadInput(f"--starts must be >= 1, got {starts}")
     distributed = bool(scan_spec or enumerate_spec or starts > 1 or profiles)
     if sum(map(bool, (scan_spec, enumerate_spec, starts > 1))) > 1:
         raise BadInput("--scan, --enumerate and --starts each choose where the fit starts: use one of them")
@@ -477,17 +490,6 @@ def identify(scene, data: str, fit_text: str, sets: list[str], out, bounds: list
             summary["wall_time_s"] = time.perf_counter() - t0
             summary["run"]["files"] = sorted(set(list_files(out)) - set(kept) | {"summary.json"})
             write_summary(out, summary)
-
-
-@dataclass(frozen=True)
-class Task:
-    """What every fit of one identification shares: the scene, the data, the residual
-    scales and the forward-run budget of a fit."""
-
-    scene: object
-    meas: Measurement
-    scales: np.ndarray
-    max_nfev: int
 
 
 def _fit_all(task: Task, jobs: dict, client, say, logs: Path | None = None, max_nfev: int | None = None) -> dict:

@@ -254,17 +254,21 @@ def single_threaded_blas():
                 _blas["limiter"] = None
 
 
-def solve_bordered(solver, b: np.ndarray, g: float, f: np.ndarray, c: float) -> tuple[np.ndarray, float]:
+def solve_bordered(solver, b: np.ndarray, g: float, f: np.ndarray, c):
     """Solve [A −b; −bᵀ g] [dq; dp] = [f; c] with ``solver`` holding A's factorization
-    (a Schur complement: the border is never assembled).
+    (a Schur complement: the border is never assembled); ``f`` (n,) with a scalar ``c``, or
+    k right-hand sides at once, ``f`` (n, k) with ``c`` (k,) (the sensitivities).
 
-    With y_f = A⁻¹ f and y_b = A⁻¹ b (one solve, two right-hand sides),
+    With y_f = A⁻¹ f and y_b = A⁻¹ b (one solve, every right-hand side),
     dp = (c + bᵀ y_f) / (g − bᵀ y_b) and dq = y_f + y_b dp.
     """
     y = solver.solve(np.column_stack([f, b]))
-    yf, yb = y[:, 0], y[:, 1]
+    yf, yb = (y[:, 0], y[:, 1]) if np.ndim(f) == 1 else (y[:, :-1], y[:, -1])
     den = g - float(b @ yb)
     if den == 0.0 or not np.isfinite(den):
         raise SingularMatrix("the volume constraint is singular on this tangent")
-    dp = (c + float(b @ yf)) / den
-    return yf + yb * dp, dp
+    if np.ndim(f) == 1:
+        dp = (c + float(b @ yf)) / den
+        return yf + yb * dp, dp
+    dp = (np.asarray(c, float) + b @ yf) / den
+    return yf + np.outer(yb, dp), dp

@@ -99,6 +99,8 @@ def equilibrium_derivatives(model: Model, state: State, perts: list[Perturbation
                          "contact=augmented) are not supported: use contact=penalty for identification")
     at = Control(pressure=state.pressure, load=state.load)
     t = model.bc.reduced_basis()
+    # how each parameter moves the held components (dx_held/dθ)
+    held = [(held_offset(model, p.plus) - held_offset(model, p.minus)) / (2.0 * p.step) for p in perts]
     own = solver is None
     solver = solver or linalg.make_solver()
     try:
@@ -107,24 +109,18 @@ def equilibrium_derivatives(model: Model, state: State, perts: list[Perturbation
         if control.mode == "pressure":
             dq, dp = solver.solve(rhs).reshape(t.shape[1], len(perts)), np.zeros(len(perts))
         else:
-            moved = [p.name for p in perts if np.any(held_offset(model, p.plus) != held_offset(model, p.minus))]
+            moved = [p.name for p, d in zip(perts, held) if np.any(d != 0.0)]
             if moved:
                 raise ValueError(f"{', '.join(moved)} moves the held boundary, which the volume constraint's "
                                  f"sensitivity does not follow: not supported under volume or gas control")
             b = t.T @ model.volume_gradient(state.x).ravel()
             g = 0.0 if control.mode == "volume" else float(control.gas.dvolume_dp(state.pressure))
-            y = solver.solve(np.column_stack([rhs, b])).reshape(t.shape[1], len(perts) + 1)
-            den = g - float(b @ y[:, -1])
-            if den == 0.0 or not np.isfinite(den):
-                raise linalg.SingularMatrix("the volume constraint is singular on this tangent")
             dg = np.zeros(len(perts)) if volume_derivative is None else np.asarray(volume_derivative, float)
-            dp = (b @ y[:, :-1] - dg) / den
-            dq = y[:, :-1] + np.outer(y[:, -1], dp)
+            dq, dp = linalg.solve_bordered(solver, b, g, rhs.reshape(t.shape[1], len(perts)), -dg)
     finally:
         if own:
             solver.close()
-    dx = np.stack([(t @ dq[:, k]).reshape(-1, 3) + (held_offset(model, p.plus) - held_offset(model, p.minus))
-                   / (2.0 * p.step) for k, p in enumerate(perts)])
+    dx = np.stack([(t @ dq[:, k]).reshape(-1, 3) + held[k] for k in range(len(perts))])
     return dx, dp
 
 

@@ -391,10 +391,10 @@ def fixed_volume_bound(p: dict) -> dict:
     for the balloon of the plates scene's parameters ``p``."""
     from scipy.interpolate import CubicSpline
 
-    from ..materials import make_material
     from ..reference import PlatesProblem
+    from .squeeze import material_of
 
-    mat = make_material(p["material"], c10=p["c10"], c01=p["c01"])
+    mat = material_of(p)
     sols = PlatesProblem(mat, p["radius"], p["thickness"], p["stretch"], gas="adiabatic",
                          gamma=math.inf).frictionless(np.linspace(0.0, 1.0, 21))
     rho = CubicSpline([s.plate_displacement for s in sols], [s.equator_radius for s in sols])

@@ -20,6 +20,7 @@ import numpy as np
 from .. import observables as obs
 from .. import solid, vessel
 from ..io import ObservablesCSV, Recorder, VTUSeries, write_table
+from ..linalg import make_solver
 from ..materials import tissue_layers
 from ..model import Model
 from ..node_segment import CURVES
@@ -437,16 +438,19 @@ def simulate_sensors(build, p: dict, pressures, fit=(), rel_step: float = 1e-4) 
         i = loaded[k]
         strains[i], contacts[i] = sensors.read_columns(columns, s.x, nodal_gaps(model, contact, s.x) < 0.0)
         if perts:
-            jac[i] = path_sensitivities(model, s, perts)
+            jac[i] = path_sensitivities(model, s, perts, solver)
 
     guess = start_guess(model, mat, p, pressures[loaded[0]], limit=0.5 * p["distance"],
                         state=vessel.start(model, prestretched(p).x))
+    solver = make_solver() if perts else None  # one for the run: its symbolic analysis serves every step
     try:
         continuation(model, guess, "pressure", pressures[loaded], relax_iter=2000, max_iter=CONTINUUM_NEWTON_ITER,
                      on_step=on_step, tol=vessel.TISSUE_TOL)
     finally:
         for m in built:
             m.close()
+        if solver is not None:
+            solver.close()
     return {"strains": strains, "jacobian": jac, "contacts": contacts, "columns": columns[0]}
 
 

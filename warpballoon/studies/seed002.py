@@ -545,6 +545,7 @@ def simulate_data(p: dict, meas, fit=(), rel_step: float = 1e-4) -> dict:
     disk rebuilt at θ(1 ± ``rel_step``)).  The readings at the data's pole heights are then
     the cubic spline through the steps (:func:`warpballoon.measurement.curve_at`).
     Returns {"values": (S, m), "jacobian": (S, m, k)}; rows at pole height 0 read 0."""
+    from ..linalg import make_solver
     from ..measurement import curve_at
     from ..sensitivity import Perturbation, equilibrium_derivatives
     from ..setups import dome_guess
@@ -571,7 +572,7 @@ def simulate_data(p: dict, meas, fit=(), rel_step: float = 1e-4) -> dict:
         knots["p"].append(s.pressure)
         knots["v"].append(4.0 * s.volume)
         if perts:
-            dx, dp = equilibrium_derivatives(model, s, perts, Control(volume=loads[k], pressure=s.pressure))
+            dx, dp = equilibrium_derivatives(model, s, perts, Control(volume=loads[k], pressure=s.pressure), solver)
             knots["dh"].append(dx[:, pole, 2])
             knots["dp"].append(dp)
         else:
@@ -580,11 +581,14 @@ def simulate_data(p: dict, meas, fit=(), rel_step: float = 1e-4) -> dict:
 
     state = model.initial_state()
     state.x = dome_guess(model, loads[0])
+    solver = make_solver() if perts else None  # one for the run: its symbolic analysis serves every step
     try:
         continuation(model, state, "volume", loads, on_step=on_step)
     finally:
         for m in [model] + [q for pt in perts for q in (pt.plus, pt.minus)]:
             m.close()
+        if solver is not None:
+            solver.close()
     y = np.column_stack([knots[{"pressure_Pa": "p", "volume_m3": "v"}[c]] for c in meas.columns])
     dy = np.stack([np.array(knots["dp"]) if c == "pressure_Pa" else np.zeros((len(knots["h"]), len(fit)))
                    for c in meas.columns], axis=1)  # volume control: the steps' volumes do not move

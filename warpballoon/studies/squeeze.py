@@ -31,6 +31,7 @@ NAME = "balloon_between_plates"
 
 
 def material_of(p: dict) -> Material:
+    """The balloon's material of the parameters (neo-Hookean or Mooney–Rivlin, Pa)."""
     return make_material(p["material"], c10=p["c10"], c01=p["c01"])
 
 
@@ -185,6 +186,7 @@ def simulate_data(p: dict, meas, fit=(), rel_step: float = 1e-4) -> dict:
     nodes across the penalty's kink).  Returns {"values": (S, m), "jacobian": (S, m, k)};
     rows at displacement 0 read the state at first touch, without derivatives (they are
     not fitted)."""
+    from ..linalg import make_solver
     from ..sensitivity import Perturbation, equilibrium_derivatives
 
     check_identification(p)
@@ -222,16 +224,19 @@ def simulate_data(p: dict, meas, fit=(), rel_step: float = 1e-4) -> dict:
             return
         dg = np.array([(gp.volume_at(s.pressure) - gm.volume_at(s.pressure)) / (2.0 * h) for gp, gm, h in gases])
         dx, dp = equilibrium_derivatives(base.model, s, perts, Control(load=d, pressure=s.pressure, gas=base.gas),
-                                         volume_derivative=dg)
+                                         solver, volume_derivative=dg)
         for k_, (pert, dxk) in enumerate(zip(perts, dx)):
             hstep = pert.step
             plus = pert.read_plus(s.x + hstep * dxk, d, s.pressure + hstep * dp[k_])
             minus = pert.read_minus(s.x - hstep * dxk, d, s.pressure - hstep * dp[k_])
             jac[i, :, k_] = (plus - minus) / (2.0 * hstep)
 
+    solver = make_solver() if perts else None  # one for the run: its symbolic analysis serves every step
     try:
         continuation(base.model, st0, "displacement", loads, gas=base.gas, on_step=on_step)
     finally:
         for sq in built:
             sq.close()
+        if solver is not None:
+            solver.close()
     return {"values": values, "jacobian": jac}
