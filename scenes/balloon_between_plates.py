@@ -33,7 +33,7 @@ from warpballoon.model import Control
 from warpballoon.plots import render_surface
 from warpballoon.reference import PlatesReferences
 from warpballoon.cli import script_main
-from warpballoon.scene import CONTACT_PARAMETERS, Param, length, one_of, positive
+from warpballoon.scene import CONTACT_PARAMETERS, Param, length, one_of, positive, seed000_balloon
 from warpballoon.setups import inflation
 from warpballoon.solvers.loadstep import StepFailed, continuation
 from warpballoon.studies import seed000
@@ -47,11 +47,7 @@ NAME = "balloon_between_plates"
 COUNTS = ("fire_fallbacks", "predictor_discarded", "cutbacks", "contact_passes")  # per step, from State.extra
 DESCRIPTION = "inflated Mooney-Rivlin balloon squeezed between two plates, any friction (seed 000)"
 PARAMETERS = [
-    Param("radius", 0.05, "m", "uninflated radius r0 (seed 000 Table 1)"),
-    Param("thickness", 3e-4, "m", "wall thickness h"),
-    Param("material", "mooney_rivlin", "-", "neo_hookean or mooney_rivlin"),
-    Param("c10", 0.9e6, "Pa", "C10; E = 6 (C10 + C01) = 6 MPa"),
-    Param("c01", 0.1e6, "Pa", "C01 (Mooney-Rivlin)"),
+    *seed000_balloon("neo_hookean or mooney_rivlin"),
     Param("stretch", 3.0, "-", "stretch of the free balloon before contact"),
     Param("n", 40, "-", "mesh resolution: divisions of an octant edge"),
     Param("pole_grading", 0.4, "-", "mesh grading towards the pole, 0 (uniform) to <1"),

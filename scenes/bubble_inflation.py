@@ -32,7 +32,7 @@ from warpballoon.studies.seed002 import (DYNAMIC, FIT_PARAMETERS, DynamicFigures
                                          parameter_value, quasi_static_report, simulate_data, values_of,
                                          with_parameters)
 from warpballoon.cli import script_main
-from warpballoon.scene import Param, length, positive
+from warpballoon.scene import SOLVER_PARAMETERS, Param, length, positive
 from warpballoon.setups import clamped_disk_model, dome_guess, inflation
 from warpballoon.solvers.loadstep import continuation
 
@@ -53,9 +53,7 @@ PARAMETERS = [
     Param("max_volume", 2.5, "hemisphere volumes", "final volume (volume control), in units of 2/3 pi a^3"),
     Param("max_pressure", 8000.0, "Pa", "final pressure (pressure control only)"),
     Param("steps", 20, "-", "number of load steps"),
-    Param("solver", "newton", "-", "newton or fire"),
-    Param("tol", 0.0, "-", "residual tolerance relative to the pressure-force scale (0: solver default)"),
-    Param("vtu", True, "-", "write the VTU time series"),
+    *SOLVER_PARAMETERS,
     # dynamic modes (control = pressure_history, flow, both)
     Param("density", 1040.0, "kg/m^3", "sheet density (dynamic modes; ABS 1040)"),
     Param("damping", 50.0, "1/s", "mass-proportional structural damping c (dynamic modes), >= 0"),

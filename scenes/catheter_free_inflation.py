@@ -21,7 +21,7 @@ from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import cylinder_hoop_stretch, cylinder_pressure
 from warpballoon.papers import cite
 from warpballoon.cli import script_main
-from warpballoon.scene import Param, at_least, check_accuracy, length, positive
+from warpballoon.scene import SOLVER_PARAMETERS, Param, at_least, check_accuracy, length, ogden_parameters, positive
 from warpballoon.setups import inflation, tube_model
 from warpballoon.solvers.loadstep import continuation
 
@@ -30,17 +30,14 @@ DESCRIPTION = "free inflation of PDMS catheter balloons, 0.5-2.5 um walls, 0-15 
 PARAMETERS = [
     Param("radius", 1.01e-3, "m", "balloon radius"),
     Param("thicknesses", (0.5e-6, 1.0e-6, 1.5e-6, 2.0e-6, 2.5e-6), "m", "wall thicknesses, one curve each"),
-    Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r (seed 001 Table 1)"),
-    Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r"),
+    *ogden_parameters(),
     Param("length", 0.5e-3, "m", "axial length of the modelled segment"),
     Param("n_theta", 24, "-", "elements around the quarter circumference"),
     Param("n_z", 4, "-", "elements along the axis"),
     Param("max_pressure", 15e3, "Pa", "final pressure"),
     Param("steps", 30, "-", "number of load steps"),
     Param("strain_limit", 1.4, "-", "principal strain whose pressure is reported (1.4 = 140 %)"),
-    Param("solver", "newton", "-", "newton or fire"),
-    Param("tol", 0.0, "-", "residual tolerance (0: solver default)"),
-    Param("vtu", True, "-", "write the VTU time series"),
+    *SOLVER_PARAMETERS,
 ]
 
 

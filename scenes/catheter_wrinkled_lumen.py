@@ -35,8 +35,8 @@ from warpballoon.contact import ContactTerm, contact_forces_kernel
 from warpballoon.io import write_table
 from warpballoon.materials import URETHRA_WALLS, Ogden
 from warpballoon.cli import script_main
-from warpballoon.scene import (CONTACT_PARAMETERS, Param, contact_enforcement, default_of, ignored, length, one_of,
-                               positive, require)
+from warpballoon.scene import (CONTACT_PARAMETERS, Param, contact_enforcement, default_of, ignored, length,
+                               ogden_parameters, one_of, positive, require)
 from warpballoon.sensing import maxima
 from warpballoon.setups import inflation, tube_mesh, tube_model
 from warpballoon.solvers.loadstep import continuation
@@ -59,8 +59,7 @@ PARAMETERS = [
     Param("wrinkles", 12, "-", "number of wrinkles over 360° (any >= 2; a half-wrinkle sector is modelled)"),
     Param("distance", 1e-6, "m", "initial gap between balloon and wrinkle tips"),
     Param("thickness", 0.5e-6, "m", "balloon wall thickness BTh"),
-    Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r (seed 001 Table 1)"),
-    Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r"),
+    *ogden_parameters(),
     Param("n_theta", 96, "-", "mesh density: elements per quarter circumference (the sector takes its share)"),
     Param("max_pressure", 15e3, "Pa", "final pressure"),
     Param("fine_step", 10.0, "Pa", "pressure step in the compliant range"),

@@ -16,29 +16,22 @@ from warpballoon.materials import make_material
 from warpballoon.plots import plot_curves, render_surface
 from warpballoon.reference import sphere_limit_point, sphere_pressure
 from warpballoon.cli import script_main
-from warpballoon.scene import (Param, at_least, caution, check_accuracy, check_material, ignored, length, one_of,
-                               positive)
+from warpballoon.scene import (SOLVER_PARAMETERS, Param, at_least, caution, check_accuracy, check_material, ignored,
+                               length, ogden_parameters, one_of, positive, seed000_balloon)
 from warpballoon.setups import inflation, sphere_model
 from warpballoon.solvers.loadstep import continuation
 
 NAME = "spherical_balloon"
 DESCRIPTION = "spherical balloon inflated through its pressure maximum (closed-form reference)"
 PARAMETERS = [
-    Param("radius", 0.05, "m", "reference radius R"),
-    Param("thickness", 3e-4, "m", "wall thickness H"),
-    Param("material", "mooney_rivlin", "-", "neo_hookean, mooney_rivlin or ogden"),
-    Param("c10", 0.9e6, "Pa", "C10 (neo-Hookean, Mooney-Rivlin); E = 6(C10 + C01) = 6 MPa as seed 000"),
-    Param("c01", 0.1e6, "Pa", "C01 (Mooney-Rivlin); C01/C10 < 0.21 keeps a pressure maximum"),
-    Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r"),
-    Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r"),
+    *seed000_balloon("neo_hookean, mooney_rivlin or ogden"),
+    *ogden_parameters(" (ogden)"),
     Param("n", 12, "-", "mesh resolution: divisions of an octant edge"),
     Param("control", "volume", "-", "volume or pressure"),
     Param("max_stretch", 3.0, "-", "final stretch (volume control)"),
     Param("max_pressure", 1000.0, "Pa", "final pressure (pressure control)"),
     Param("steps", 20, "-", "number of load steps"),
-    Param("solver", "newton", "-", "newton or fire"),
-    Param("tol", 0.0, "-", "residual tolerance (0: solver default)"),
-    Param("vtu", True, "-", "write the VTU time series"),
+    *SOLVER_PARAMETERS,
 ]
 
 

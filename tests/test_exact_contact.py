@@ -264,14 +264,15 @@ def test_exact_contact_forces_are_the_multipliers():
 
 
 def test_sensitivities_refuse_the_multipliers_and_identification_says_so_first():
-    """Penalty node-to-segment contact keeps no history (its sensitivities hold); the
-    multipliers do, and the direct method does not carry them."""
+    """Penalty node-to-segment contact keeps no physics in its history (its Hessian
+    windows only, so its sensitivities hold); the multipliers are physics, and the direct
+    method does not carry them."""
     from warpballoon.sensitivity import state_derivatives
     from warpballoon.studies.seed001 import check_identification
 
     for enforcement in ("penalty", "augmented"):
         tm, pre, radius, model, contact = _round_vessel(enforcement, tolerance=1e-9)
-        assert model.has_history() == (enforcement == "augmented")
+        assert model.path_dependent() == (enforcement == "augmented") and model.has_history()
     with pytest.raises(ValueError, match="contact=augmented"):
         state_derivatives(model, vessel.start(model, pre.x), [])
     for change in ({"contact": "augmented"}, {"contact_offset": True}):

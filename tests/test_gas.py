@@ -17,10 +17,11 @@ R, T_IN = 287.05, 293.15
 def test_filling_a_rigid_vessel_heats_the_gas_towards_gamma_t_in():
     """Adiabatic filling at constant V: U = U0 + c_p T_in Δm exactly, so
     T = T_in (m0 + γ Δm) / m — the classic T → γ T_in of a vessel filled from empty."""
-    gas = ControlVolumeGas(2e-3, T_IN, "adiabatic").fill(1e3, 0.1)
+    law = ControlVolumeGas(2e-3, T_IN, "adiabatic")
+    gas = law.fill(1e3, 0.1)
     m0 = gas.mass
     for _ in range(500):
-        gas.advance(1e-2, 0.1)
+        gas = law.advance(gas, 1e-2, 0.1)
     dm = 2e-3 * 5.0
     assert gas.mass == pytest.approx(m0 + dm, rel=1e-12)
     assert gas.temperature == pytest.approx(T_IN * (m0 + 1.4 * dm) / (m0 + dm), rel=1e-12)
@@ -31,9 +32,10 @@ def test_filling_a_rigid_vessel_heats_the_gas_towards_gamma_t_in():
 def test_sealed_adiabatic_gas_keeps_p_v_gamma_to_second_order():
     drift = []
     for n in (200, 400):
-        gas = ControlVolumeGas(0.0, T_IN, "adiabatic").fill(1e5, 1.0)
+        law = ControlVolumeGas(0.0, T_IN, "adiabatic")
+        gas = law.fill(1e5, 1.0)
         for k in range(1, n + 1):
-            gas.advance(1.0 / n, 1.0 + 0.3 * np.sin(0.5 * np.pi * k / n))
+            gas = law.advance(gas, 1.0 / n, 1.0 + 0.3 * np.sin(0.5 * np.pi * k / n))
         drift.append(abs(gas.pressure * gas.volume ** 1.4 / 1e5 - 1))
     assert drift[0] < 1e-4
     assert 3.5 < drift[0] / drift[1] < 4.5
@@ -47,11 +49,13 @@ def test_slow_inflow_inflates_the_balloon_along_its_static_curve():
     st = model.initial_state()
     lam_end, t_end, dt = 1.3, 0.4, 2e-5
     m_end = sphere_pressure(mat, r0, h, lam_end) * sphere_volume(r0, lam_end) / (R * T_IN)
-    gas = ControlVolumeGas(m_end / t_end, T_IN, "isothermal", volume_factor=8.0).fill(1.0, st.volume)
-    m0 = gas.mass
-    s = verlet_init(model, st, Control(), gas)
+    law = ControlVolumeGas(m_end / t_end, T_IN, "isothermal", volume_factor=8.0)
+    first = law.fill(1.0, st.volume)
+    s = verlet_init(model, st, Control(), law, first)
     for _ in range(int(round(t_end / dt))):
-        verlet_step(model, s, dt, damping=300.0, gas=gas)
+        verlet_step(model, s, dt, damping=300.0, gas=law)
+    gas, m0 = s.gas, first.mass
+    assert first.time == 0.0 and gas.time == pytest.approx(t_end, rel=1e-12)  # the filled state is left as it was
     assert gas.mass == pytest.approx(m0 + m_end, rel=1e-9)
     assert gas.pressure * gas.volume == pytest.approx(gas.mass * R * T_IN, rel=1e-12)
     assert gas.volume == pytest.approx(8 * model.volume(s.x.numpy()), rel=1e-12)
@@ -67,8 +71,9 @@ def test_bad_input():
     with pytest.raises(ValueError, match="gamma"):
         ControlVolumeGas(gamma=1.0)
     with pytest.raises(ValueError, match="fill"):
-        ControlVolumeGas().advance(1e-3, 1.0)
+        verlet_init(sphere_model(0.05, 3e-4, NeoHookean(1e5), 2, octants=1), None, Control(), ControlVolumeGas())
     with pytest.raises(ValueError, match="positive"):
         ControlVolumeGas().fill(-1.0, 1.0)
     with pytest.raises(ValueError, match="empties"):
-        ControlVolumeGas(-1.0).fill(1e5, 1e-3).advance(1.0, 1e-3)
+        law = ControlVolumeGas(-1.0)
+        law.advance(law.fill(1e5, 1e-3), 1.0, 1e-3)

@@ -205,14 +205,38 @@ def test_contact_hessian_pattern_stays_fixed_while_contacts_change():
     """The contact blocks keep their nodes from one iteration to the next (else every
     Newton iteration costs a new scatter plan and symbolic analysis)."""
     tm, pre, radius, model, contact = _round_vessel()
-    x = vessel.start(model, pre.x).x
+    st = vessel.start(model, pre.x)
     nb = model.body().mesh.n_nodes
     patterns = []
     for push in (0.2e-6, 1.0e-6, 1.4e-6, 0.8e-6):
-        y = x.copy()
+        y = st.x.copy()
         y[:nb, :2] *= (radius + push) / radius
-        patterns.append(contact.hessian_blocks(wp.array(y, dtype=wp.vec3d))[1])
+        patterns.append(contact.hessian_blocks(wp.array(y, dtype=wp.vec3d), None, st.history[contact.name])[1])
     assert all(np.array_equal(patterns[0], q) for q in patterns[1:])
+
+
+def test_contact_hessian_windows_live_in_the_history():
+    """The windows move at a commit, to the touching features, and nowhere else: a Hessian
+    is a function of its positions and history alone, whatever was evaluated before (the
+    term once kept a cursor that every call moved)."""
+    tm, pre, radius, model, contact = _round_vessel()
+    st = vessel.start(model, pre.x)
+    history = st.history[contact.name]
+    nb = model.body().mesh.n_nodes
+    twisted = st.x.copy()
+    c, s = np.cos(0.02), np.sin(0.02)                      # the balloon turned by a few segments
+    twisted[:nb, :2] = twisted[:nb, :2] @ np.array([[c, s], [-s, c]]) * (radius + 1.0e-6) / radius
+    at = lambda y: contact.hessian_blocks(wp.array(y, dtype=wp.vec3d), None, history)  # noqa: E731
+    fresh = at(st.x)
+    at(twisted)
+    again = at(st.x)
+    assert np.array_equal(fresh[1], again[1]) and np.array_equal(fresh[0], again[0])
+    assert history.window is not None and not np.array_equal(at(twisted)[1], fresh[1])
+    committed, change = contact.commit(twisted, Control(), history)
+    assert change == 0.0 and not contact.path_dependent()          # the windows are not physics
+    assert not np.array_equal(committed.window, history.window)
+    blocks, nodes = contact.hessian_blocks(wp.array(twisted, dtype=wp.vec3d), None, committed)
+    assert np.array_equal(nodes, at(twisted)[1])                    # the committed windows hold the stencils
 
 
 def test_model_keeps_a_bounded_number_of_scatter_plans():
@@ -221,11 +245,12 @@ def test_model_keeps_a_bounded_number_of_scatter_plans():
     tm, pre, radius, model, contact = _round_vessel()
     st = vessel.start(model, pre.x)
     nb = model.body().mesh.n_nodes
+    history = st.history[contact.name]
     for k in range(MAX_PLANS + 4):
-        contact._start = None if k == 0 else np.roll(contact._start, 1)   # a new pattern each time
+        history = dataclasses.replace(history, window=np.roll(history.window, 1))   # a new pattern each time
         y = st.x.copy()
         y[:nb, :2] *= (radius + 1e-6) / radius
-        model.reduced_hessian(y, Control(pressure=10.0), st.history)
+        model.reduced_hessian(y, Control(pressure=10.0), st.history | {contact.name: history})
     assert len(model._patterns) <= MAX_PLANS
 
 

@@ -21,8 +21,7 @@ from .scene import BadInput, Param, at_least, check_material, describe, execute,
 _MATERIAL = [Param("material", "neo_hookean", "-", "neo_hookean, mooney_rivlin or ogden"),
              Param("c10", 115590.0, "Pa", "C10 (neo_hookean, mooney_rivlin)"),
              Param("c01", 0.0, "Pa", "C01 (mooney_rivlin)"),
-             Param("mu", (0.291e6, 3.4e3, 2.01e-5, -1.15e4), "Pa", "Ogden mu_r (ogden)"),
-             Param("alpha", (2.17, 9.06, 34.3, -5.4), "-", "Ogden alpha_r (ogden)")]
+             *_scene.ogden_parameters(" (ogden)")]
 REFERENCE_DESCRIPTIONS = {
     "sphere": "closed-form p(λ) of a spherical membrane (stretch, pressure_Pa, volume_m3)",
     "cylinder": "closed-form p(λθ) of a cylindrical membrane at a fixed axial stretch (hoop_stretch, pressure_Pa)",

@@ -87,12 +87,30 @@ def wall_stiffness(delta: wp.float64, q: wp.array(dtype=wp.float64), step: wp.fl
     return (q[j + 1] - q[j]) / step
 
 
+@wp.struct
+class NodeContacts:
+    """What the contact kernels read besides the positions and the collider: per contact
+    node the stiffness k, the friction cap, the anchors and the multiplier λ (from the
+    history), the compliant wall's law table, the stick stiffness factor κ, whether it is
+    no slip, and the Control's penalty scale (see :func:`node_energy`)."""
+
+    k: wp.array(dtype=wp.float64)
+    cap: wp.array(dtype=wp.float64)
+    anchored: wp.array(dtype=int)
+    anchor: wp.array(dtype=wp.vec3d)
+    anchor_n: wp.array(dtype=wp.vec3d)
+    lam: wp.array(dtype=wp.float64)
+    law_q: wp.array(dtype=wp.float64)
+    law_psi: wp.array(dtype=wp.float64)
+    law_step: wp.float64
+    scale: wp.float64
+    tangential: wp.float64
+    no_slip: int
+
+
 @wp.func
-def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, no_slip: int,
-                anchored: int, anchor: wp.vec3d, anchor_n: wp.vec3d, law_q: wp.array(dtype=wp.float64),
-                law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
-                tangential: wp.float64, lam: wp.float64, reported: int):
-    """Contact energy of one node and its gradient ∂E/∂p.
+def node_energy(p: wp.vec3d, c: ColliderParams, a: NodeContacts, j: int, reported: int):
+    """Contact energy of contact node j at p and its gradient ∂E/∂p.
 
     Rigid collider: penalty ½ s k d² with k the nodal stiffness and s the Control's
     ``penalty_scale``; with a multiplier λ > 0 the augmented Lagrangian ⟨λ − s k d⟩₊²/(2 s k).
@@ -100,6 +118,7 @@ def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, 
     energy k Ψ(−d).  Friction: stick stiffness ``tangential`` · k.  ``reported`` = 1: the
     normal force is the multiplier itself (the committed contact force), no energy.
     """
+    k, cap, lam, scale = a.k[j], a.cap[j], a.lam[j], a.scale
     d, n = signed_distance(p, c)
     e = f64(0.0)
     g = wp.vec3d()
@@ -111,19 +130,19 @@ def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, 
             e = r * r / (f64(2.0) * scale * k)
             g = -r * n
     elif d < f64(0.0):
-        if law_q.shape[0] > 1:
-            psi, q = wall_energy(-d, law_q, law_psi, law_step)
+        if a.law_q.shape[0] > 1:
+            psi, q = wall_energy(-d, a.law_q, a.law_psi, a.law_step)
             e = k * psi
             g = -k * q * n
         else:
             e = f64(0.5) * scale * k * d * d
             g = scale * k * d * n
-    if anchored == 1:
-        u = p - c.offset - anchor
-        ut = u - anchor_n * wp.dot(u, anchor_n)
+    if a.anchored[j] == 1:
+        u = p - c.offset - a.anchor[j]
+        ut = u - a.anchor_n[j] * wp.dot(u, a.anchor_n[j])
         m = wp.length(ut)
-        kt = tangential * k
-        if no_slip == 1 or kt * m <= cap:
+        kt = a.tangential * k
+        if a.no_slip == 1 or kt * m <= cap:
             e += f64(0.5) * kt * m * m
             g += kt * ut
         else:
@@ -134,16 +153,11 @@ def node_energy(p: wp.vec3d, c: ColliderParams, k: wp.float64, cap: wp.float64, 
 
 @wp.kernel
 def contact_forces_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int), c: ColliderParams,
-                          k: wp.array(dtype=wp.float64), cap: wp.array(dtype=wp.float64), no_slip: int,
-                          anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
-                          anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
-                          law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
-                          tangential: wp.float64, lam: wp.array(dtype=wp.float64), reported: int,
-                          energy: wp.array(dtype=wp.float64), f: wp.array(dtype=wp.vec3d)):
+                          a: NodeContacts, reported: int, energy: wp.array(dtype=wp.float64),
+                          f: wp.array(dtype=wp.vec3d)):
     j = wp.tid()
     i = nodes[j]
-    e, g = node_energy(x[i], c, k[j], cap[j], no_slip, anchored[j], anchor[j], anchor_n[j], law_q, law_psi,
-                       law_step, scale, tangential, lam[j], reported)
+    e, g = node_energy(x[i], c, a, j, reported)
     if e != f64(0.0):
         wp.atomic_add(energy, 0, e)
     f[i] = f[i] - g
@@ -151,12 +165,7 @@ def contact_forces_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int
 
 @wp.kernel
 def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=int), c: ColliderParams,
-                           k: wp.array(dtype=wp.float64), cap: wp.array(dtype=wp.float64), no_slip: int,
-                           anchored: wp.array(dtype=int), anchor: wp.array(dtype=wp.vec3d),
-                           anchor_n: wp.array(dtype=wp.vec3d), law_q: wp.array(dtype=wp.float64),
-                           law_psi: wp.array(dtype=wp.float64), law_step: wp.float64, scale: wp.float64,
-                           tangential: wp.float64, lam: wp.array(dtype=wp.float64), reported: int,
-                           hess: wp.array3d(dtype=wp.float64)):
+                           a: NodeContacts, hess: wp.array3d(dtype=wp.float64)):
     """3×3 nodal Hessian of :func:`node_energy`, in closed form.
 
     Normal part, with n = ∇d and ∇n = ∇²d from :func:`signed_distance_hessian`:
@@ -169,32 +178,33 @@ def contact_hessian_kernel(x: wp.array(dtype=wp.vec3d), nodes: wp.array(dtype=in
     linearly)."""
     j = wp.tid()
     i = nodes[j]
+    k, scale = a.k[j], a.scale
     d, n, hd = signed_distance_hessian(x[i], c)
     hn = wp.mat33d()
-    if lam[j] > f64(0.0):
-        r = lam[j] - scale * k[j] * d
+    if a.lam[j] > f64(0.0):
+        r = a.lam[j] - scale * k * d
         if r > f64(0.0):
-            hn = wp.outer(n, n) * (scale * k[j]) - hd * r
+            hn = wp.outer(n, n) * (scale * k) - hd * r
     elif d < f64(0.0):
-        if law_q.shape[0] > 1:
-            psi, q = wall_energy(-d, law_q, law_psi, law_step)
-            hn = (wp.outer(n, n) * wall_stiffness(-d, law_q, law_step) - hd * q) * k[j]
+        if a.law_q.shape[0] > 1:
+            psi, q = wall_energy(-d, a.law_q, a.law_psi, a.law_step)
+            hn = (wp.outer(n, n) * wall_stiffness(-d, a.law_q, a.law_step) - hd * q) * k
         else:
-            hn = (wp.outer(n, n) + hd * d) * (scale * k[j])
+            hn = (wp.outer(n, n) + hd * d) * (scale * k)
     for r in range(3):
         for col in range(3):
             hess[j, r, col] = hn[r, col]
-    if anchored[j] == 1:
-        na = anchor_n[j]
-        u = x[i] - c.offset - anchor[j]
+    if a.anchored[j] == 1:
+        na = a.anchor_n[j]
+        u = x[i] - c.offset - a.anchor[j]
         ut = u - na * wp.dot(u, na)
         m = wp.length(ut)
         proj = wp.identity(n=3, dtype=wp.float64) - wp.outer(na, na)
-        kt = tangential * k[j]
+        kt = a.tangential * k
         h = proj * kt
-        if no_slip == 0 and kt * m > cap[j]:
+        if a.no_slip == 0 and kt * m > a.cap[j]:
             t = ut / m
-            h = (proj - wp.outer(t, t)) * (cap[j] / m)
+            h = (proj - wp.outer(t, t)) * (a.cap[j] / m)
         for r in range(3):
             for col in range(3):
                 hess[j, r, col] = hess[j, r, col] + h[r, col]
@@ -482,16 +492,19 @@ class ContactTerm(ContactTermBase):
         return self.nodes_np[moved], ((target - g)[moved])[:, None] * n[moved]
 
     # ---- energy terms ---------------------------------------------------------------
-    def _inputs(self, x, control, history: ContactHistory, reported: int = 0):
+    def _inputs(self, x, control, history: ContactHistory) -> list:
         dev = history.device_arrays(self)
-        return [x, self.nodes, self.collider.params_at(control.load), dev["k"], dev["cap"], self.no_slip,
-                dev["anchored"], dev["anchor"], dev["anchor_n"], self.law_q, self.law_psi, f64(self.law_step),
-                f64(control.penalty_scale), f64(self.tangential_penalty), dev["lam"], reported]
+        a = NodeContacts()
+        a.k, a.cap, a.anchored, a.anchor, a.anchor_n, a.lam = (dev[key] for key in
+                                                              ("k", "cap", "anchored", "anchor", "anchor_n", "lam"))
+        a.law_q, a.law_psi, a.law_step = self.law_q, self.law_psi, f64(self.law_step)
+        a.scale, a.tangential, a.no_slip = f64(control.penalty_scale), f64(self.tangential_penalty), self.no_slip
+        return [x, self.nodes, self.collider.params_at(control.load), a]
 
     def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control, history: ContactHistory,
                    reported: int = 0) -> None:
         wp.launch(contact_forces_kernel, dim=len(self.nodes_np),
-                  inputs=self._inputs(x, control, history, reported) + [energy, f], device=self.device)
+                  inputs=self._inputs(x, control, history) + [reported, energy, f], device=self.device)
 
     def hessian_blocks(self, x: wp.array, control, history: ContactHistory) -> tuple[np.ndarray, np.ndarray]:
         hb = wp.empty((len(self.nodes_np), 3, 3), dtype=f64, device=self.device)

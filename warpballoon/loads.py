@@ -16,6 +16,7 @@ Units: Pa, m³, N.
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -241,6 +242,19 @@ class GasLaw:
         return self.constant * v ** (1.0 - self.gamma) / (self.gamma - 1.0)
 
 
+@dataclass(frozen=True)
+class GasState:
+    """The control-volume gas at one instant: mass (kg), volume (m³, whole balloon),
+    absolute pressure (Pa), temperature (K) and time (s).  A value: each step makes a new
+    one (:meth:`ControlVolumeGas.advance`), kept in the explicit solver's state."""
+
+    mass: float
+    volume: float
+    pressure: float
+    temperature: float
+    time: float = 0.0
+
+
 class ControlVolumeGas:
     """Ideal gas with mass inflow: the uniform-pressure control-volume (airbag) model.
 
@@ -255,7 +269,8 @@ class ControlVolumeGas:
     with ``"isothermal"`` the gas stays at T_in.  :meth:`advance` integrates one time
     step given the volume at its end, with the trapezoidal rule for the p dV work (solved
     in closed form for the new pressure), so a sealed adiabatic gas keeps p V^γ to
-    second order in the step.
+    second order in the step.  The law holds no state: :meth:`fill` gives the first
+    :class:`GasState`, :meth:`advance` the next.
 
     ``volume_factor`` is the real volume over the model's (8 for an octant model):
     masses and rates are those of the whole balloon.  Units: kg, K, Pa, m³, J/(kg K).
@@ -275,38 +290,34 @@ class ControlVolumeGas:
         self.inflow_temperature, self.thermal = float(inflow_temperature), thermal
         self.gamma, self.gas_constant, self.volume_factor = float(gamma), float(gas_constant), float(volume_factor)
         self.cp = self.gamma * self.gas_constant / (self.gamma - 1.0)
-        self.mass = self.temperature = self.volume = self.pressure = None
-        self.time = 0.0
 
-    def fill(self, pressure: float, model_volume: float, temperature: float | None = None) -> "ControlVolumeGas":
-        """Start from gas at ``pressure`` (Pa) in the model's volume (m³), at T (default T_in)."""
+    def fill(self, pressure: float, model_volume: float, temperature: float | None = None) -> GasState:
+        """Gas at ``pressure`` (Pa) in the model's volume (m³), at T (default T_in), at t = 0."""
         t = self.inflow_temperature if temperature is None else float(temperature)
         if not (pressure > 0 and model_volume > 0 and t > 0):
             raise ValueError(f"the gas needs positive p, V and T to start from, got p = {pressure} Pa, "
                              f"V = {model_volume} m^3, T = {t} K")
-        self.volume = float(model_volume) * self.volume_factor
-        self.pressure, self.temperature = float(pressure), t
-        self.mass = self.pressure * self.volume / (self.gas_constant * t)
-        return self
+        volume = float(model_volume) * self.volume_factor
+        return GasState(float(pressure) * volume / (self.gas_constant * t), volume, float(pressure), t)
 
-    def advance(self, dt: float, model_volume: float) -> float:
-        """Advance by dt (s) to the model volume at the end of the step; returns p (Pa)."""
-        if self.mass is None:
-            raise ValueError("fill the gas (ControlVolumeGas.fill(p, V)) before advancing it")
+    def advance(self, gas: GasState, dt: float, model_volume: float) -> GasState:
+        """The gas ``gas`` after dt (s), at the model volume (m³) at the end of the step."""
         v1 = float(model_volume) * self.volume_factor
-        dm = 0.5 * (self.rate(self.time) + self.rate(self.time + dt)) * dt
-        if self.mass + dm <= 0:
-            raise ValueError(f"the outflow empties the gas at t = {self.time + dt:g} s")
-        m1 = self.mass + dm
+        dm = 0.5 * (self.rate(gas.time) + self.rate(gas.time + dt)) * dt
+        if gas.mass + dm <= 0:
+            raise ValueError(f"the outflow empties the gas at t = {gas.time + dt:g} s")
+        m1 = gas.mass + dm
         if self.thermal == "isothermal":
             p1 = m1 * self.gas_constant * self.inflow_temperature / v1
         else:
-            g1, dv = self.gamma - 1.0, v1 - self.volume
-            p1 = (self.pressure * (self.volume / g1 - 0.5 * dv) + self.cp * self.inflow_temperature * dm) \
+            g1, dv = self.gamma - 1.0, v1 - gas.volume
+            p1 = (gas.pressure * (gas.volume / g1 - 0.5 * dv) + self.cp * self.inflow_temperature * dm) \
                 / (v1 / g1 + 0.5 * dv)
-        self.mass, self.volume, self.pressure, self.time = m1, v1, p1, self.time + dt
-        self.temperature = p1 * v1 / (m1 * self.gas_constant)
-        return p1
+        return GasState(m1, v1, p1, p1 * v1 / (m1 * self.gas_constant), gas.time + dt)
+
+    def membrane_pressure(self, gas: GasState) -> float:
+        """The pressure (Pa) the membrane carries: the gas's own."""
+        return gas.pressure
 
 
 class AmbientGas(GasLaw):
@@ -341,18 +352,19 @@ class AmbientGas(GasLaw):
 class GaugeGas:
     """A :class:`ControlVolumeGas` seen by the quarter model: the gas fills the bubble plus a
     chamber below the sheet (``chamber`` m³, whole), and the membrane feels the gauge
-    pressure p − p_ambient.  Has the ``pressure``/``advance`` that :func:`~warpballoon.solvers.dynamics.verlet_step` uses."""
+    pressure p − p_ambient.  The same ``fill``/``advance``/``membrane_pressure`` as the
+    gas itself, which :func:`~warpballoon.solvers.dynamics.verlet_step` uses."""
 
     def __init__(self, gas: ControlVolumeGas, ambient: float, chamber: float, share: float = 0.25):
         self.gas, self.ambient, self.offset = gas, float(ambient), float(chamber) * share
 
-    def fill(self, model_volume: float) -> "GaugeGas":
-        self.gas.fill(self.ambient, model_volume + self.offset)
-        return self
+    def fill(self, model_volume: float) -> GasState:
+        """Gas at the ambient pressure in the bubble's (model) volume plus the chamber."""
+        return self.gas.fill(self.ambient, model_volume + self.offset)
 
-    @property
-    def pressure(self) -> float:
-        return self.gas.pressure - self.ambient
+    def advance(self, gas: GasState, dt: float, model_volume: float) -> GasState:
+        return self.gas.advance(gas, dt, model_volume + self.offset)
 
-    def advance(self, dt: float, model_volume: float) -> float:
-        return self.gas.advance(dt, model_volume + self.offset) - self.ambient
+    def membrane_pressure(self, gas: GasState) -> float:
+        """The gauge pressure (Pa)."""
+        return gas.pressure - self.ambient

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-import threading
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -423,6 +422,7 @@ class Model:
         self._e = wp.zeros(1, dtype=f64, device=device)
         self.nodal_mass = np.concatenate([b.nodal_mass() for b in placed])
         self._patterns = {}
+        self._group_pattern = {}  # the largest group's pattern (see _group_pattern)
         self._closed = False
 
     @property
@@ -592,7 +592,8 @@ class Model:
         if plan is None or plan[0] is not basis:  # the plan holds T's values: rebuild when T changes
             if len(self._patterns) >= MAX_PLANS:      # patterns that changed (contact): keep the newest
                 self._patterns.pop(next(iter(self._patterns)))
-            plan = self._patterns[key] = (basis, *_reduction_plan([nd for _, nd in merged.values()], basis))
+            plan = self._patterns[key] = (basis, *_reduction_plan([nd for _, nd in merged.values()], basis,
+                                                                   self._group_pattern))
         _, scatter, indices, indptr, r = plan
         data = scatter @ np.concatenate([b.ravel() for b, _ in merged.values()])
         return sp.csr_matrix((data, indices, indptr), shape=(r, r))
@@ -631,33 +632,25 @@ def _group_pairs(nodes: np.ndarray, t: sp.csr_matrix) -> tuple[np.ndarray, np.nd
     return a[upper] * t.shape[1] + b[upper], entry[upper], (t.data[li] * t.data[ri])[upper]
 
 
-_GROUP_PATTERNS: dict = {}  # (nodes, basis) bytes -> the group's pattern; the newest two kept
-_GROUP_LOCK = threading.Lock()  # Models may be built in several threads (Dask workers)
-
-
-def _group_pattern(nodes: np.ndarray, t: sp.csr_matrix, t_key: bytes):
+def _group_pattern(nodes: np.ndarray, t: sp.csr_matrix, cache: dict):
     """The sorted distinct keys of one group's pairs and where each pair falls among them,
-    kept across Models (the balloon before and after contact share the membrane's)."""
-    key = (nodes.tobytes(), nodes.shape, t_key)
-    with _GROUP_LOCK:
-        found = _GROUP_PATTERNS.get(key)
+    kept in ``cache`` (the Model's own: a plan is rebuilt whenever contact changes its
+    pattern, the membrane's or the tissue's part stays)."""
+    key = (nodes.tobytes(), nodes.shape, t.indptr.tobytes(), t.indices.tobytes(), t.data.tobytes())
+    found = cache.get(key)
     if found is None:
         keys, entry, coeff = _group_pairs(nodes, t)
         uniq, inverse = np.unique(keys, return_inverse=True)
         found = (uniq, inverse.ravel(), entry, coeff)
-        for a in found:
-            a.setflags(write=False)  # shared by every Model with this pattern
-        with _GROUP_LOCK:
-            while len(_GROUP_PATTERNS) >= 2:
-                _GROUP_PATTERNS.pop(next(iter(_GROUP_PATTERNS)))
-            _GROUP_PATTERNS[key] = found
+        cache.clear()  # one node set and basis per Model: a new one replaces the old
+        cache[key] = found
     return found
 
 
-def _reduction_plan(node_sets: list[np.ndarray], t: sp.csr_matrix):
+def _reduction_plan(node_sets: list[np.ndarray], t: sp.csr_matrix, cache: dict):
     """The sparse map from all block entries (concatenated, group by group) to the data
     of the upper triangle of Tᵀ K T, and its CSR pattern (see :func:`_group_pairs`).  The
-    largest group's pattern is computed once per node set and basis; the others (contact
+    largest group's pattern is computed once per node set and basis (``cache``); the others (contact
     nodes, a subset of the membrane's pattern) are looked up in it, or widen it (a second
     body's contact couples nodes no triangle shares)."""
     t = sp.csr_matrix(t)
@@ -665,7 +658,7 @@ def _reduction_plan(node_sets: list[np.ndarray], t: sp.csr_matrix):
     r = t.shape[1]
     big = int(np.argmax([nd.size for nd in node_sets]))
     nd = np.ascontiguousarray(node_sets[big], dtype=np.int64)
-    uniq, inverse, entry, coeff = _group_pattern(nd, t, t.indptr.tobytes() + t.indices.tobytes() + t.data.tobytes())
+    uniq, inverse, entry, coeff = _group_pattern(nd, t, cache)
     groups = [(None, entry, coeff) if g == big else _group_pairs(np.asarray(nodes, dtype=np.int64), t)
               for g, nodes in enumerate(node_sets)]
     extra = [k for k, _, _ in groups if k is not None]

@@ -45,6 +45,7 @@ than its ``lag_tol`` times the largest offset.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -78,12 +79,15 @@ def _reflection(angle: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SegmentHistory:
-    """The augmented-Lagrangian multipliers (N) of the slaves, zero under a penalty, and
-    the offsets (m) of their outer face from the mid-surface at the last commit (zero
-    without ``offset_mesh``)."""
+    """The augmented-Lagrangian multipliers (N) of the slaves, zero under a penalty, the
+    offsets (m) of their outer face from the mid-surface at the last commit (zero without
+    ``offset_mesh``), and the first master of each slave's Hessian window (None: chosen
+    from the positions).  The windows move at a commit only, so the sparsity pattern,
+    and a solver's symbolic analysis, stays the same through a step."""
 
     multiplier: np.ndarray
     offset: np.ndarray
+    window: np.ndarray | None = None
 
 
 class SegmentContactTerm(ContactTermBase):
@@ -128,7 +132,6 @@ class SegmentContactTerm(ContactTermBase):
         self.offset_mesh, self.thickness = offset_mesh, float(thickness)
         self._reference_areas = None if offset_mesh is None else offset_mesh.nodal_areas()
         self.stiffness, self.cutoff, self.name = float(stiffness), float(cutoff), name
-        self._start = None   # first master of each slave's Hessian window: a pattern cache, not physics
         self.time_s = 0.0    # wall time spent in this term's forces and Hessians (for benchmarks)
 
     # ---- detection ----------------------------------------------------------------
@@ -404,31 +407,57 @@ class SegmentContactTerm(ContactTermBase):
         return active, detected
 
     def initial_history(self, x: np.ndarray, control) -> SegmentHistory:
-        return SegmentHistory(np.zeros(len(self.slaves)), self.offsets(x))
+        history = SegmentHistory(np.zeros(len(self.slaves)), self.offsets(x))
+        return dataclasses.replace(history, window=self._windows(x, history))
 
-    def keeps_history(self) -> bool:
+    def path_dependent(self) -> bool:
         """The multipliers of exact enforcement and the lagged offsets; penalty contact on
-        the mid-surface has no history."""
+        the mid-surface keeps only its Hessian windows, which are not physics."""
         return self.augmented or self.offset_mesh is not None
 
     def commit(self, x: np.ndarray, control, history) -> tuple[SegmentHistory, float]:
-        """The history after converged positions x: under augmented enforcement λ ← r, the
-        offsets at x, and how far from a fixed point that is — the largest move of a
-        multiplier over k A (or of an offset) over the tolerance when that exceeds 1, else
-        0; under a penalty the largest move of an offset relative to the largest."""
-        if not self.keeps_history():
-            return history, 0.0
+        """The history after converged positions x: the Hessian windows moved to the
+        touching features; under augmented enforcement λ ← r, the offsets at x, and how
+        far from a fixed point that is — the largest move of a multiplier over k A (or of
+        an offset) over the tolerance when that exceeds 1, else 0; under a penalty the
+        largest move of an offset relative to the largest (0 on the mid-surface)."""
+        if not self.path_dependent():
+            return dataclasses.replace(history, window=self._windows(x, history)), 0.0
         offset = self.offsets(x)
         moved = float(np.max(np.abs(offset - history.offset), initial=0.0))
         if not self.augmented:
-            return SegmentHistory(history.multiplier, offset), moved / max(float(offset.max(initial=0.0)), 1e-300)
+            new = SegmentHistory(history.multiplier, offset, history.window)
+            return (dataclasses.replace(new, window=self._windows(x, new)),
+                    moved / max(float(offset.max(initial=0.0)), 1e-300))
         lam = self._multipliers(history)
         seg, gap = self._detect(x)[:2]
         ka = self.stiffness * self.areas
         force = np.where(seg >= 0, np.maximum(lam - ka * (gap - history.offset), 0.0), 0.0)
         violation = max(float(np.max(np.abs(force - lam) / ka, initial=0.0)), moved)
+        new = SegmentHistory(force, offset, history.window)
         # not (≤): a NaN violation (a zero stiffness or area) must not read as settled
-        return SegmentHistory(force, offset), (0.0 if violation <= self.tolerance else violation / self.tolerance)
+        return (dataclasses.replace(new, window=self._windows(x, new)),
+                0.0 if violation <= self.tolerance else violation / self.tolerance)
+
+    def _windows(self, x: np.ndarray, history: SegmentHistory | None, active=None, seg=None) -> np.ndarray:
+        """The first master of each slave's Hessian window at positions x: the history's,
+        or (without one) around each slave's partner by polar angle, moved for every
+        active slave whose stencil — (a, b), or the span's (i − 1 … i + 1) — has left it.
+        ``active`` and ``seg`` (the touching slaves and their features) default to those
+        at x under ``history``."""
+        window = None if history is None else history.window
+        if window is None:
+            window = np.clip(self._nearest_by_angle(x) - 1, 0, len(self.masters) - WINDOW)
+        if active is None:
+            active, detected = self._active(x, self._multipliers(history), self._offsets_of(x, history))
+            seg = detected[0]
+        lo, hi = (seg, seg + 1) if self.curve == "polyline" else \
+            (np.maximum(seg - 1, 0), np.minimum(seg + 1, len(self.masters) - 1))
+        moved = active[(lo[active] < window[active]) | (hi[active] > window[active] + WINDOW - 1)]
+        if len(moved):
+            window = window.copy()
+            window[moved] = np.clip(lo[moved] - (self.curve == "polyline"), 0, len(self.masters) - WINDOW)
+        return window
 
     # ---- the Term protocol ----------------------------------------------------------
     def energy_gradient(self, x: np.ndarray, history=None, reported: bool = False) -> tuple[float, np.ndarray]:
@@ -465,25 +494,16 @@ class SegmentContactTerm(ContactTermBase):
         """One block per slave on (slave, a window of ``WINDOW`` consecutive masters): zero
         when it does not touch, k A (∇g ∇gᵀ + g ∇²g) on its feature's nodes where it does
         (augmented: k A ∇g ∇gᵀ − r ∇²g, r = λ − k A g).
-        The windows start around each slave's partner by polar angle and move only when
-        the touching segment leaves them, so the sparsity pattern (and the solver's
-        symbolic analysis) stays the same from one iteration to the next."""
+        The windows are the history's (:meth:`_windows`): they move at a commit, or for
+        this call alone where a touching feature has left one, so the sparsity pattern
+        (and the solver's symbolic analysis) stays the same through a step."""
         t0 = time.perf_counter()
         xn = x.numpy()
         lam = self._multipliers(history)
         offset = self._offsets_of(xn, history)
         active, detected = self._active(xn, lam, offset)
-        seg = detected[0]
-        if self._start is None:
-            self._start = np.clip(self._nearest_by_angle(xn) - 1, 0, len(self.masters) - WINDOW)
-        # the masters each active slave's stencil reaches: (a, b), or the span's (i − 1 … i + 1)
-        lo, hi = (seg, seg + 1) if self.curve == "polyline" else \
-            (np.maximum(seg - 1, 0), np.minimum(seg + 1, len(self.masters) - 1))
-        moved = active[(lo[active] < self._start[active]) | (hi[active] > self._start[active] + WINDOW - 1)]
-        if len(moved):
-            self._start = self._start.copy()
-            self._start[moved] = np.clip(lo[moved] - (self.curve == "polyline"), 0, len(self.masters) - WINDOW)
-        nodes = np.concatenate([self.slaves[:, None], self.masters[self._start[:, None] + np.arange(WINDOW)]], 1)
+        start = self._windows(xn, history, active, detected[0])
+        nodes = np.concatenate([self.slaves[:, None], self.masters[start[:, None] + np.arange(WINDOW)]], 1)
         size = 3 * (WINDOW + 1)
         blocks = np.zeros((len(self.slaves), size, size))
         if len(active):
@@ -498,7 +518,7 @@ class SegmentContactTerm(ContactTermBase):
             master_of = np.full(int(self.masters.max()) + 1, -1)
             master_of[self.masters] = np.arange(len(self.masters))
             slots = np.zeros(stencil.shape, int)                              # window slots: the slave 0,
-            slots[:, 1:] = 1 + master_of[stencil[:, 1:]] - self._start[active][:, None]  # its masters after
+            slots[:, 1:] = 1 + master_of[stencil[:, 1:]] - start[active][:, None]  # its masters after
             k = stencil.shape[1]
             idx = (3 * slots[:, :, None] + np.arange(2)).reshape(len(active), 2 * k)
             # a mirrored control point repeats a node: its blocks add

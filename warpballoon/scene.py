@@ -34,6 +34,7 @@ from typing import Any
 
 from . import kernels, linalg
 from .io import versions
+from .materials import PDMS_SYLGARD184
 from .rundir import SUMMARY_FORMAT, BadInput, list_files, open_folder, run_record, write_summary
 from .solvers.loadstep import SnapThrough
 
@@ -222,6 +223,32 @@ def check_material(p: dict, parameters: list[Param]) -> None:
         # stretch: the membrane tension stops rising and the steps fail far from any limit
         raise BadInput(f"c01 must be >= 0 for mooney_rivlin, got {p['c01']} (C01 < 0 makes the material "
                        f"unstable at finite stretch)")
+
+
+def ogden_parameters(note: str = "") -> list[Param]:
+    """The Ogden constants μ_r (Pa) and α_r, by default PDMS Sylgard 184 (seed 001 Table
+    1); ``note`` follows each description, e.g. " (ogden only)"."""
+    return [Param("mu", tuple(float(v) for v in PDMS_SYLGARD184.mu), "Pa", f"Ogden mu_r{note}; default: PDMS, "
+                  f"seed 001 Table 1"),
+            Param("alpha", tuple(float(v) for v in PDMS_SYLGARD184.alpha), "-", f"Ogden alpha_r{note}, as many as mu")]
+
+
+def seed000_balloon(materials: str) -> list[Param]:
+    """Seed 000's balloon (Table 1): its radius and thickness (m), and a ``material`` of
+    ``materials`` (a description: the names allowed) with the Mooney–Rivlin C10 and C01 (Pa)."""
+    return [Param("radius", 0.05, "m", "uninflated radius r0 (seed 000 Table 1)"),
+            Param("thickness", 3e-4, "m", "wall thickness H"),
+            Param("material", "mooney_rivlin", "-", materials),
+            Param("c10", 0.9e6, "Pa", "C10 (neo-Hookean, Mooney-Rivlin); E = 6 (C10 + C01) = 6 MPa"),
+            Param("c01", 0.1e6, "Pa", "C01 (Mooney-Rivlin); C01/C10 < 0.21 keeps a pressure maximum")]
+
+
+#: The solver of a quasi-static scene, its tolerance and the VTU switch.
+SOLVER_PARAMETERS = [
+    Param("solver", "newton", "-", "newton or fire"),
+    Param("tol", 0.0, "-", "residual tolerance relative to the pressure-force scale (0: solver default)"),
+    Param("vtu", True, "-", "write the VTU time series"),
+]
 
 
 CONTACT_PARAMETERS = [

@@ -49,18 +49,22 @@ class VerletState:
     control: Control = None
     history: dict = None
     time: float = 0.0
+    gas: object = None  # the GasState of a gas-driven run (warpballoon.loads), None otherwise
 
 
-def verlet_init(model: Model, state: State, control: Control, gas=None) -> VerletState:
-    """First forces at ``state`` under ``control``; with ``gas`` (a filled
-    :class:`~warpballoon.loads.ControlVolumeGas`) the pressure is the gas's."""
+def verlet_init(model: Model, state: State, control: Control, gas=None, gas_state=None) -> VerletState:
+    """First forces at ``state`` under ``control``; with ``gas`` (a
+    :class:`~warpballoon.loads.ControlVolumeGas` or :class:`~warpballoon.loads.GaugeGas`)
+    and its ``gas_state`` (from its ``fill``) the pressure is the gas's."""
+    if (gas is None) != (gas_state is None):
+        raise ValueError("a gas-driven run needs both the gas law and its filled state (gas.fill(...))")
     if gas is not None:
-        control = control.at(pressure=gas.pressure)
+        control = control.at(pressure=gas.membrane_pressure(gas_state))
     inv_mass = wp.array(1.0 / np.maximum(model.nodal_mass, 1e-300), dtype=f64, device=model.device)
     s = VerletState(model.to_device(state.x), model.to_device(state.v),
                     wp.zeros(model.n_nodes, dtype=wp.vec3d, device=model.device),
                     wp.zeros(1, dtype=f64, device=model.device), inv_mass, control=control,
-                    history=dict(state.history))
+                    history=dict(state.history), gas=gas_state)
     model.forces_into(s.x, s.f, s.e, s.control, s.history)
     return s
 
@@ -70,16 +74,17 @@ def verlet_step(model: Model, s: VerletState, dt: float, damping: float = 0.0, g
     """Advance by dt (s); ``damping`` c in 1/s.  Positions and velocities stay on the device.
 
     ``control`` (default: the one the run started with) is the load at the end of the
-    step.  ``gas`` (a filled :class:`~warpballoon.loads.ControlVolumeGas`) sets the
-    pressure from the volume after the drift, so the forces of the step see the gas's
-    pressure; the step's Control (with that pressure) is kept in ``s.control``.
+    step.  ``gas`` (the law :func:`verlet_init` was given) advances ``s.gas`` to the
+    volume after the drift, so the forces of the step see the gas's pressure; the step's
+    Control (with that pressure) is kept in ``s.control``.
     """
     control = control or s.control
     n = model.n_nodes
     wp.launch(half_kick_drift_kernel, dim=n, inputs=[s.x, s.v, s.f, s.inv_mass, f64(damping), f64(dt)],
               device=model.device)
     if gas is not None:
-        control = control.at(pressure=gas.advance(dt, model.pressure.volume(s.x)))
+        s.gas = gas.advance(s.gas, dt, model.pressure.volume(s.x))
+        control = control.at(pressure=gas.membrane_pressure(s.gas))
     s.control = control
     model.forces_into(s.x, s.f, s.e, control, s.history)
     wp.launch(half_kick_kernel, dim=n, inputs=[s.v, s.f, s.inv_mass, f64(damping), f64(dt)], device=model.device)
@@ -167,7 +172,7 @@ class Frame:
 def explicit_run(model: Model, s: VerletState, dt: float, n_steps: int, on_step, damping: float = 0.0,
                  pressure_at=None, gas=None, ledger: EnergyLedger | None = None) -> Frame:
     """Advance ``s`` by up to ``n_steps`` steps of ``dt`` (s) with :func:`verlet_step`, the
-    load a follower pressure history ``pressure_at(t)`` (Pa) or a filled ``gas``, the
+    load a follower pressure history ``pressure_at(t)`` (Pa) or the ``gas`` law of ``s.gas``, the
     energy booked in ``ledger``; ``on_step(frame)`` after each step ends the run by
     returning True.  Returns the last frame."""
     vol0, vel0 = model.pressure.volume(s.x), s.v.numpy().copy()  # copies: on the CPU .numpy() is a view

@@ -277,9 +277,8 @@ def dynamic_inflation(p: dict, material: Material, mode: str, csv_writer, out: P
     gas = p_of_t = None
     if mode == "flow":
         gas = GaugeGas(ControlVolumeGas(mass_flow(p), float(p["gas_temperature"]), p["gas_law"], float(p["gamma"]),
-                                        volume_factor=4.0), float(p["ambient_pressure"]),
-                       float(p["chamber_volume"])).fill(state.volume)
-        s = verlet_init(model, state, Control(), gas)
+                                        volume_factor=4.0), float(p["ambient_pressure"]), float(p["chamber_volume"]))
+        s = verlet_init(model, state, Control(), gas, gas.fill(state.volume))
     else:
         p_of_t = pressure_history(p)
         s = verlet_init(model, state, Control(pressure=p_of_t(0.0)))
@@ -300,8 +299,8 @@ def dynamic_inflation(p: dict, material: Material, mode: str, csv_writer, out: P
         strain = 4.0 * (energy + pressure * vol)
         return st, {"case": case, "mode": mode, "step": k, "time_s": s.time, "pressure_Pa": pressure,
                     "pole_height_m": float(x[pole, 2]), "volume_m3": 4.0 * vol,
-                    "gas_mass_kg": gas.gas.mass if gas is not None else None,
-                    "gas_temperature_K": gas.gas.temperature if gas is not None else None,
+                    "gas_mass_kg": s.gas.mass if gas is not None else None,
+                    "gas_temperature_K": s.gas.temperature if gas is not None else None,
                     "kinetic_energy_J": kin, "strain_energy_J": strain, "work_in_J": ledger.work_in,
                     "dissipated_J": ledger.dissipated,
                     "energy_balance_J": ledger.work_in - strain - kin - ledger.dissipated,
