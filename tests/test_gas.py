@@ -70,8 +70,11 @@ def test_bad_input():
         ControlVolumeGas(thermal="polytropic")
     with pytest.raises(ValueError, match="gamma"):
         ControlVolumeGas(gamma=1.0)
+    model = sphere_model(0.05, 3e-4, NeoHookean(1e5), 2, octants=1)
     with pytest.raises(ValueError, match="fill"):
-        verlet_init(sphere_model(0.05, 3e-4, NeoHookean(1e5), 2, octants=1), None, Control(), ControlVolumeGas())
+        verlet_init(model, None, Control(), ControlVolumeGas())
+    with pytest.raises(ValueError, match="fill"):
+        verlet_step(model, verlet_init(model, model.initial_state(), Control()), 1e-6, gas=ControlVolumeGas())
     with pytest.raises(ValueError, match="positive"):
         ControlVolumeGas().fill(-1.0, 1.0)
     with pytest.raises(ValueError, match="empties"):

@@ -102,6 +102,9 @@ def test_both_contact_terms_share_one_protocol():
     assert np.abs(f.sum(axis=0)).max() < 1e-12 * np.abs(f).max()  # equal and opposite
     with pytest.raises(ValueError, match="node 2"):
         seg.initial_penetration(xin)
+    # a state without this term's history commits from the one it would start with
+    committed, change = seg.commit(xin, Control(), None)
+    assert change == 0.0 and np.array_equal(committed.window, seg.initial_history(xin, Control()).window)
 
 
 def test_loadstep_does_not_import_the_contact_module():

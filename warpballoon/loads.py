@@ -352,8 +352,9 @@ class AmbientGas(GasLaw):
 class GaugeGas:
     """A :class:`ControlVolumeGas` seen by the quarter model: the gas fills the bubble plus a
     chamber below the sheet (``chamber`` m³, whole), and the membrane feels the gauge
-    pressure p − p_ambient.  The same ``fill``/``advance``/``membrane_pressure`` as the
-    gas itself, which :func:`~warpballoon.solvers.dynamics.verlet_step` uses."""
+    pressure p − p_ambient.  ``advance`` and ``membrane_pressure`` as for the gas itself
+    (what :func:`~warpballoon.solvers.dynamics.verlet_step` uses); ``fill`` takes the
+    model volume alone: the gas starts at the ambient pressure."""
 
     def __init__(self, gas: ControlVolumeGas, ambient: float, chamber: float, share: float = 0.25):
         self.gas, self.ambient, self.offset = gas, float(ambient), float(chamber) * share

@@ -144,8 +144,9 @@ class Term(abc.ABC):
         return history, 0.0
 
     def keeps_history(self) -> bool:
-        """Whether :meth:`commit` can change the history (what the load stepper iterates
-        and sensitivities refuse).  Default: whether the class overrides it."""
+        """Whether :meth:`commit` can change the history (what the load stepper commits
+        and iterates; sensitivities ask :meth:`path_dependent`).  Default: whether the
+        class overrides it."""
         return type(self).commit is not Term.commit
 
     def path_dependent(self) -> bool:
@@ -462,6 +463,7 @@ class Model:
             if close is not None:
                 close()
         self._patterns.clear()
+        self._group_pattern.clear()
 
     @property
     def closed(self) -> bool:

@@ -421,6 +421,8 @@ class SegmentContactTerm(ContactTermBase):
         far from a fixed point that is — the largest move of a multiplier over k A (or of
         an offset) over the tolerance when that exceeds 1, else 0; under a penalty the
         largest move of an offset relative to the largest (0 on the mid-surface)."""
+        if history is None:
+            history = self.initial_history(x, control)
         if not self.path_dependent():
             return dataclasses.replace(history, window=self._windows(x, history)), 0.0
         offset = self.offsets(x)

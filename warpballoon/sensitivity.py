@@ -19,7 +19,7 @@ central difference along (h, h·dx/dθ).
 
 What this assumes of the path: each step's state is an equilibrium that depends on the
 load and θ only, not on earlier steps, which holds for elastic terms and frictionless
-contact (penalty contact has no history).  Where the contact set changes between two
+contact (penalty contact keeps no physics in its history: ``path_dependent()`` is false).  Where the contact set changes between two
 steps, the equilibrium is still smooth in θ away from the states where a node sits
 exactly on the contact boundary (a set of measure zero); the gradient is that of the
 branch the run followed.  Friction, or any term with a history, would need the history's

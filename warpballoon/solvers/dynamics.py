@@ -83,6 +83,9 @@ def verlet_step(model: Model, s: VerletState, dt: float, damping: float = 0.0, g
     wp.launch(half_kick_drift_kernel, dim=n, inputs=[s.x, s.v, s.f, s.inv_mass, f64(damping), f64(dt)],
               device=model.device)
     if gas is not None:
+        if s.gas is None:
+            raise ValueError("a gas-driven step needs the gas's filled state: verlet_init(model, state, control, "
+                             "gas, gas.fill(...))")
         s.gas = gas.advance(s.gas, dt, model.pressure.volume(s.x))
         control = control.at(pressure=gas.membrane_pressure(s.gas))
     s.control = control
