@@ -235,24 +235,29 @@ def test_enumeration_picks_the_wrinkle_count_and_the_scan_profiles_the_amplitude
     assert abs(fitted["aspect"]["value"] / 1e-4 - 1.0) < abs(best["aspect"] / 1e-4 - 1.0)
 
 
-def test_prestretch_of_a_soft_matrix_with_stiff_fibres_converges():
+def test_prestretch_of_a_soft_matrix_with_stiff_fibres_converges(monkeypatch):
     """Trial points of an identification wander to a soft matrix with stiff fibres (c 400 Pa,
-    k1 3969 Pa, k2 0.25): four equal λz increments fail there (an identification lost a
-    forward run to it), halved increments converge."""
+    k1 3969 Pa, k2 0.25).  Four equal λz increments failed there with Newton at full κ (an
+    identification lost a forward run to it) and needed halving; through the continuation
+    in the bulk penalty they converge without a cutback, to the same state."""
     import dataclasses
 
     from warpballoon import solid, vessel
+    from warpballoon.solvers import newton
 
     p = resolve(sc.PARAMETERS, {"tissue": "continuum", "tissue_c": "400", "tissue_k1": "3969.31",
                                 "tissue_k2": "0.25", "aspect": "5e-5"})
     wall = dataclasses.replace(tissue_wall(p), inner_radius=p["mean_radius"])
     tm = solid.tissue_sector(p["mean_radius"], p["aspect"], 12, p["dense_thickness"], p["outer_radius"],
                              sector_elements(p), 4, 12)
-    with pytest.raises(RuntimeError, match="did not converge"):
-        vessel.prestretch(tm, wall, max_cutbacks=0)
-    st = vessel.prestretch(tm, wall)
+    st = vessel.prestretch(tm, wall, max_cutbacks=0)
     assert st.residual < vessel.TISSUE_TOL
     assert 0.5 * p["mean_radius"] < vessel.lumen_radii(tm, st.x).min() < p["mean_radius"]
+    monkeypatch.setattr(newton, "BULK_CONTINUATION", ())       # Newton at full κ alone
+    with pytest.raises(RuntimeError, match="did not converge"):
+        vessel.prestretch(tm, wall, max_cutbacks=0)
+    halved = vessel.prestretch(tm, wall)
+    assert np.abs(halved.x - st.x).max() < 1e-6 * p["mean_radius"]
 
 
 def test_a_scene_without_the_optional_check_identification_hook_is_identified(tmp_path):

@@ -336,3 +336,33 @@ def test_sweep_findings_survive_a_lumen_without_contact():
     row = {"max_baf": "", "pressure_at_max_baf_Pa": "", "final_baf": "", "max_ccf": "0", "final_ccf": "0"}
     text = seed001.findings({(12, 1e-4, "continuum average"): [(prm, [], row)]})
     assert "nan" in text.splitlines()[-1]
+
+
+def test_bulk_scale_softens_the_volumetric_penalty_alone():
+    """Control.bulk_scale multiplies κ and nothing else: the energy is linear in it."""
+    tm = solid.tissue_sector(W.inner_radius, 0.0, 12, W.dense_thickness, W.outer_radius, 16, 4, 12)
+    model = vessel.tissue_model(tm, W, 1e-5)
+    x = model.mesh.vertices.copy()
+    x[:, :2] *= 1.01 + 0.003 * np.sin(7.0 * np.arctan2(x[:, 1], x[:, 0]))[:, None]  # dilated, unevenly
+    e = [model.energy_forces(x, Control(pressure=0.0, bulk_scale=s), model.initial_history(x, Control()))[0]
+         for s in (0.0, 0.5, 1.0)]
+    assert e[2] > 10.0 * e[0] > 0.0                     # the penalty dominates a dilated solid
+    assert e[1] == pytest.approx(0.5 * (e[0] + e[2]), rel=1e-12)
+
+
+def test_bulk_continuation_solves_a_large_step_in_fewer_iterations_to_the_same_state():
+    """A 500 Pa step of the round lumen from its pre-stretch: Newton at full κ (κ/c about
+    2·10⁴) needs 122 iterations, the continuation in κ 25, and both end in one state."""
+    from warpballoon.solvers.newton import BULK_FIRST_TRY, bulk_continued_solve, newton_solve
+
+    tm = solid.tissue_sector(W.inner_radius, 0.0, 12, W.dense_thickness, W.outer_radius, 16, 4, 12)
+    pre = vessel.prestretch(tm, W, 1e-5)
+    model = vessel.tissue_model(tm, W, 1e-5)
+    plain, ok_plain = newton_solve(model, pre, Control(pressure=500.0), tol=vessel.TISSUE_TOL, max_iter=200)
+    continued, ok = bulk_continued_solve(model, pre, Control(pressure=500.0), tol=vessel.TISSUE_TOL, max_iter=200)
+    assert ok_plain and ok and plain.iterations > BULK_FIRST_TRY
+    assert continued.iterations < 0.5 * plain.iterations
+    assert np.abs(continued.x - plain.x).max() < 1e-9 * W.inner_radius
+    # a step Newton solves quickly at full κ is left alone
+    easy, ok = bulk_continued_solve(model, continued, Control(pressure=500.0), tol=vessel.TISSUE_TOL)
+    assert ok and easy.iterations == 0

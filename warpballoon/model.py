@@ -76,6 +76,9 @@ class Control:
         E = −p (V − V*) + κ/2 (V − V*)² that FIRE uses (0: none).
     penalty_scale : factor on the normal penalty stiffness of rigid contact (1: the
         calibrated stiffness; the load stepper solves first contact softer first).
+    bulk_scale : factor on the bulk (incompressibility) penalty κ of solid terms (1: the
+        model's κ; the load stepper solves each step softer first, see
+        :func:`warpballoon.solvers.newton.bulk_continued_solve`).
     """
 
     pressure: float = 0.0
@@ -84,6 +87,7 @@ class Control:
     load: float = 0.0
     volume_penalty: float = 0.0
     penalty_scale: float = 1.0
+    bulk_scale: float = 1.0
 
     @property
     def mode(self) -> str:
@@ -164,6 +168,11 @@ class Term(abc.ABC):
         """How many nodes this term holds at positions x, colliders posed at ``load``, with
         a penalty that ``Control.penalty_scale`` softens (0 for a term without one)."""
         return 0
+
+    def bulk_penalty(self) -> bool:
+        """Whether this term holds a bulk (incompressibility) penalty that
+        ``Control.bulk_scale`` softens."""
+        return False
 
     def correct_prediction(self, before: np.ndarray, load_before: float, last: np.ndarray, load_last: float,
                            guess: np.ndarray, load: float) -> tuple[np.ndarray, np.ndarray] | None:
@@ -541,6 +550,10 @@ class Model:
             new[t.name], c = t.commit(x, control, history.get(t.name))
             change = max(change, c)
         return new, change
+
+    def bulk_penalty(self) -> bool:
+        """Whether any term holds a bulk penalty (:meth:`Term.bulk_penalty`)."""
+        return any(t.bulk_penalty() for t in self.terms)
 
     def penalty_contacts(self, x: np.ndarray, load: float) -> int:
         """:meth:`Term.penalty_contacts` summed over all terms."""

@@ -362,14 +362,18 @@ class TissueTerm(Term):
     def reference_length(self) -> float:
         return self.length / self.axial_stretch
 
-    def _launch(self, x, energy, f, hess, want):
+    def bulk_penalty(self) -> bool:
+        return True
+
+    def _launch(self, x, energy, f, hess, want, control):
+        kappa = self.bulk_modulus * (1.0 if control is None else control.bulk_scale)
         wp.launch(tissue_kernel, dim=len(self._nodes),
                   inputs=[x, self._quads, self._grad_n, self._weight, self._area0, self._fibre, self._mat,
                           f64(self.cb2), f64(self.sb2), f64(self.axial_stretch), f64(self.reference_length),
-                          f64(self.bulk_modulus), want, energy, f, hess], device=self.device)
+                          f64(kappa), want, energy, f, hess], device=self.device)
 
     def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control=None, history=None) -> None:
-        self._launch(x, energy, f, self._dummy, 0)
+        self._launch(x, energy, f, self._dummy, 0, control)
 
     def hessian_blocks(self, x: wp.array, control=None, history=None) -> tuple[np.ndarray, np.ndarray]:
         """Closed-form 12×12 Hessian blocks per quadrilateral (Gauss points and the volume term)."""
@@ -377,7 +381,7 @@ class TissueTerm(Term):
         if self._scratch is None or len(self._scratch[1]) != len(x):  # the kernel also writes forces: discarded
             self._scratch = (wp.zeros(1, dtype=f64, device=self.device),
                              wp.zeros(len(x), dtype=wp.vec3d, device=self.device))
-        self._launch(x, *self._scratch, hess, 1)
+        self._launch(x, *self._scratch, hess, 1, control)
         return hess.numpy(), self._nodes
 
     # ---- post-processing (numpy) --------------------------------------------------------

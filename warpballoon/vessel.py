@@ -25,7 +25,7 @@ from .node_segment import SegmentContactTerm
 from .reference.hgo import bilayer_tube_pressure, ring_pressure
 from .setups import tube_conditions, tube_mesh
 from .solid import LumenPressureTerm, TissueMesh, TissueTerm, tissue_sector
-from .solvers.newton import newton_solve
+from .solvers.newton import bulk_continued_solve
 
 TISSUE_TOL = 1e-6
 # the penalty κ times the round-off of absolute positions leaves a residual near 1e-15 N on
@@ -70,8 +70,8 @@ def prestretch(tm: TissueMesh, wall: UrethraWall, length: float = 1.0, bulk_modu
         trial = model.initial_state()
         trial.x = x.copy()
         trial.x[:, :2] *= np.sqrt(lz_prev / lz)
-        # soft tissue (c ≪ κ) takes up to ~60 iterations in the last increment
-        trial, ok = newton_solve(model, trial, Control(pressure=0.0), tol=tol, max_iter=200)
+        # soft tissue (c ≪ κ): through the bulk penalty's continuation
+        trial, ok = bulk_continued_solve(model, trial, Control(pressure=0.0), tol=tol, max_iter=200)
         if ok:
             x, lz_prev, st = trial.x, lz, trial
             pending.pop()

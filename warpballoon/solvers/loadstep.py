@@ -20,7 +20,7 @@ import numpy as np
 from .. import linalg
 from ..model import Control, Model, State
 from .fire import fire_solve
-from .newton import NewtonStats, newton_solve
+from .newton import NewtonStats, bulk_continued_solve, newton_solve
 
 SOLVERS = {"newton": newton_solve, "fire": fire_solve}
 STALL_VOLUME_CHANGE = 1e-3  # a failed pressure increment predicted to change the volume less is a stall
@@ -51,11 +51,12 @@ class Stepper:
     whether FIRE had to take over (``fire_fallbacks``)."""
 
     def __init__(self, model: Model, solver: str, tol: float, relax_iter: int, linear_solver: str,
-                 max_lag: int, lag_tol: float, max_iter: int = 60):
+                 max_lag: int, lag_tol: float, max_iter: int = 60, bulk_continuation: bool = False):
         if solver not in SOLVERS:
             raise ValueError(f"unknown solver {solver!r}; choose one of {sorted(SOLVERS)}")
         self.model, self.solver, self.tol, self.relax_iter = model, solver, tol, relax_iter
         self.max_lag, self.lag_tol, self.max_iter = max_lag, lag_tol, max_iter
+        self.bulk_continuation = bulk_continuation
         self.linear = linalg.make_solver(linear_solver) if solver == "newton" else None
         self.stats = NewtonStats()
         self.fire_fallbacks = 0
@@ -118,8 +119,9 @@ class Stepper:
         if self.solver == "fire":
             new, ok = SOLVERS["fire"](self.model, state, control, tol=self.tol)
             return new, ok, 0
-        new, ok = SOLVERS["newton"](self.model, state, control, tol=self.tol, solver=self.linear, stats=self.stats,
-                                    max_iter=self.max_iter)
+        newton = bulk_continued_solve if self.bulk_continuation else SOLVERS["newton"]
+        new, ok = newton(self.model, state, control, tol=self.tol, solver=self.linear, stats=self.stats,
+                         max_iter=self.max_iter)
         if ok or self.relax_iter <= 0 or control.mode == "gas":
             return new, ok, 0
         # Newton failed: relax with FIRE (robust where the tangent is near singular, as for
@@ -241,14 +243,20 @@ def _predict(model: Model, prev: list[State], load: float) -> State | None:
 def continuation(model: Model, state: State, control: str, loads, *, solver: str = "newton",
                  tol: float | None = None, max_cutbacks: int = 6, gas=None, max_lag: int | None = None,
                  lag_tol: float = 1e-3, relax_iter: int = 0, linear_solver: str = "auto", max_iter: int = 60,
-                 on_step: Callable[[int, State], None] | None = None, record: dict | None = None
-                 ) -> list[State]:
+                 on_step: Callable[[int, State], None] | None = None, record: dict | None = None,
+                 bulk_continuation: bool = False) -> list[State]:
     """Solve the schedule ``loads`` (of kind ``control``) from ``state``; ``on_step(k, state)``
     after each step.
 
     ``relax_iter`` > 0 (Newton, pressure or volume control): a Newton solve that fails is
     retried from a FIRE relaxation of at most that many iterations (its iterations are
     counted, and each step records ``fire_fallbacks`` in ``state.extra``).
+
+    ``bulk_continuation``: a Newton solve slow at full bulk penalty is solved through a
+    continuation in it (:func:`~warpballoon.solvers.newton.bulk_continued_solve`: large
+    steps of a nearly incompressible solid, as between the pressures of a data file; at
+    the continuum catheter's own 10 Pa steps it costs 24 % more iterations, so it is not
+    the default).
 
     ``max_iter``: Newton iterations per solve before it counts as failed.  ``max_lag``:
     solves per step while a history settles (default :data:`MAX_LAG`, :data:`MAX_LAG_EXACT`
@@ -278,7 +286,7 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
     if max_lag is None:
         max_lag = MAX_LAG_EXACT if any(t.augmented for t in model.contact_terms()) else MAX_LAG
     stepper = Stepper(model, solver, tol, relax_iter if control != "displacement" else 0,
-                      linear_solver, max_lag, lag_tol, max_iter)
+                      linear_solver, max_lag, lag_tol, max_iter, bulk_continuation)
     # a free membrane (no contact term) inflated from its stress-free shape never holds a
     # positive pressure below that shape's volume; a pre-stretched or pre-inflated start
     # (which a lower pressure may deflate) has no such floor

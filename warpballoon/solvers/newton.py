@@ -43,6 +43,9 @@ from ..model import Control, Model, State
 ARMIJO = 1e-4
 CHORD_BASIN = 1e-2  # a full step that cut the error by this factor or more allows chord steps
 CHORD_RATE = 0.1    # a chord step is kept while it cuts the error by this factor or more
+BULK_CONTINUATION = (0.1, 0.3)  # κ scales of the passes before a step's own (bulk_continued_solve)
+SOFT_BULK_TOL = 1e-6  # their tolerance: the stiff pass settles the rest
+BULK_FIRST_TRY = 10  # Newton iterations a step gets at full κ before the continuation
 
 
 def force_scale(model: Model, x: np.ndarray, pressure: float) -> float:
@@ -237,3 +240,45 @@ def newton_solve(model: Model, state: State, control: Control, *, tol: float = 1
     st.iterations = it
     st.residual = err
     return st, err < tol
+
+
+def bulk_continued_solve(model: Model, state: State, control: Control, *, tol: float = 1e-8,
+                         scales: tuple[float, ...] | None = None, first_try: int = BULK_FIRST_TRY,
+                         **kwargs) -> tuple[State, bool]:
+    """:func:`newton_solve` through a continuation in the bulk penalty, for a model with a
+    nearly incompressible solid (:meth:`~warpballoon.model.Model.bulk_penalty`); any other
+    model is solved directly.
+
+    With κ ≫ μ (tissue: κ/c about 2·10⁴) Newton's quadratic model of the energy holds
+    over a short step only: the full step overshoots by orders of magnitude in energy and
+    the line search halves it several times per iteration, 70 iterations for a 50 Pa step
+    of the continuum catheter.  A step that Newton does not solve at full κ within
+    ``first_try`` iterations (a small step from a good prediction takes 3) is solved again
+    from ``state``, first with κ·s for each s of ``scales`` (default
+    :data:`BULK_CONTINUATION`, through ``Control.bulk_scale``; tolerance max(``tol``,
+    :data:`SOFT_BULK_TOL`)), each pass from the last, which leaves the stiff pass only the
+    volumetric correction (about 3 iterations).  The answer is the stiff pass's: the softer passes only move
+    its start.  A soft pass that fails is skipped; a stiff pass that fails from the soft
+    start is solved again from ``state``.  The returned State's ``iterations`` counts
+    every pass; ``kwargs`` go to :func:`newton_solve`."""
+    max_iter = kwargs.pop("max_iter", 60)
+    scales = BULK_CONTINUATION if scales is None else scales
+    if not scales or not model.bulk_penalty():
+        return newton_solve(model, state, control, tol=tol, max_iter=max_iter, **kwargs)
+    first, ok = newton_solve(model, state, control, tol=tol, max_iter=min(first_try, max_iter), **kwargs)
+    if ok or first_try >= max_iter:
+        return first, ok
+    kwargs["max_iter"] = max_iter
+    start, iterations = state, first.iterations
+    for s in scales:
+        soft, ok = newton_solve(model, start, control.at(bulk_scale=control.bulk_scale * s),
+                                tol=max(tol, SOFT_BULK_TOL), **kwargs)
+        iterations += soft.iterations
+        if ok:
+            start = soft
+    new, ok = newton_solve(model, start, control, tol=tol, **kwargs)
+    if not ok and start is not state:
+        iterations += new.iterations
+        new, ok = newton_solve(model, state, control, tol=tol, **kwargs)
+    new.iterations += iterations
+    return new, ok

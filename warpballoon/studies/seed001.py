@@ -444,8 +444,10 @@ def simulate_sensors(build, p: dict, pressures, fit=(), rel_step: float = 1e-4) 
                         state=vessel.start(model, prestretched(p).x))
     solver = make_solver() if perts else None  # one for the run: its symbolic analysis serves every step
     try:
+        # the data's pressures are further apart than the scene's steps: the tissue's bulk
+        # penalty is continued where Newton is slow at full κ
         continuation(model, guess, "pressure", pressures[loaded], relax_iter=2000, max_iter=CONTINUUM_NEWTON_ITER,
-                     on_step=on_step, tol=vessel.TISSUE_TOL)
+                     on_step=on_step, tol=vessel.TISSUE_TOL, bulk_continuation=True)
     finally:
         for m in built:
             m.close()
