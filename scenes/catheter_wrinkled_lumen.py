@@ -165,16 +165,17 @@ def schedule(p: dict) -> np.ndarray:
     return np.unique(np.round(np.concatenate([fine, coarse, [p["max_pressure"]]]), 9))
 
 
-def build(p: dict):
+def build(p: dict, tissue=None):
     """The quarter balloon model (free), the half-wrinkle sector in contact with the lumen
-    (rigid, lumped or continuum tissue), the contact term, the lumen (the collider, or the
-    tissue mesh) and the allowed penetration (m; None for the lumped wall)."""
+    (rigid, lumped or continuum tissue: ``tissue``, default ``prestretched(p)``), the contact
+    term, the lumen (the collider, or the tissue mesh) and the allowed penetration (m; None
+    for the lumped wall)."""
     mat = Ogden(p["mu"], p["alpha"])
-    r0, n_s = balloon_radius(p), sector_elements(p)
+    r0, n_s = balloon_radius(p, tissue), sector_elements(p)
     length = 0.5 * np.sqrt(3.0) * 0.5 * np.pi * r0 / p["n_theta"]  # near-equilateral elements
     free = tube_model(r0, p["thickness"], mat, length, p["n_theta"], 1)
     if p["tissue"] == "continuum":
-        tissue = prestretched(p)
+        tissue = tissue or prestretched(p)
         size = r0 * tissue.mesh.angle / n_s
         allowed = p["penetration"] * size
         model, contact = vessel.balloon_in_vessel(r0, p["thickness"], mat, length, n_s, tissue.mesh, tissue.wall,

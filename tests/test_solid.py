@@ -366,3 +366,19 @@ def test_bulk_continuation_solves_a_large_step_in_fewer_iterations_to_the_same_s
     # a step Newton solves quickly at full κ is left alone
     easy, ok = bulk_continued_solve(model, continued, Control(pressure=500.0), tol=vessel.TISSUE_TOL)
     assert ok and easy.iterations == 0
+
+
+def test_prestretch_near_a_sector_is_the_cold_one_and_is_not_cached():
+    """A perturbed tissue pre-stretched from a nearby sector (the identification's θ ± h
+    runs) reaches the cold ramp's state within the tolerance, and stays out of the cache,
+    whose answers would otherwise depend on what the process ran before."""
+    cache = vessel.PrestretchCache()
+    args = (W.inner_radius, 5e-5, 12, W.dense_thickness, W.outer_radius, 16, 4, 12)
+    base = cache.get(*args, W, 1.306, 50e6)
+    stiffer = dataclasses.replace(W, dense=dataclasses.replace(W.dense, c=W.dense.c * 1.001))
+    near = cache.get(*args, stiffer, 1.306, 50e6, near=base)
+    assert len(cache) == 1
+    cold = cache.get(*args, stiffer, 1.306, 50e6)
+    assert len(cache) == 2 and cold is not near
+    assert np.abs(near.x - cold.x).max() < 1e-6 * W.inner_radius
+    assert np.abs(near.x - base.x).max() > 1e-3 * np.abs(near.x - cold.x).max()  # it moved from its start

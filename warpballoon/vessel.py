@@ -52,14 +52,23 @@ def tissue_model(tm: TissueMesh, wall: UrethraWall, length: float, bulk_modulus:
 
 
 def prestretch(tm: TissueMesh, wall: UrethraWall, length: float = 1.0, bulk_modulus: float = 50e6,
-               steps: int = 4, tol: float = TISSUE_TOL, max_cutbacks: int = 4) -> State:
+               steps: int = 4, tol: float = TISSUE_TOL, max_cutbacks: int = 4, start: np.ndarray | None = None
+               ) -> State:
     """The tissue brought from the ex-vivo mesh to the wall's axial stretch λz with the
     lumen and outer surfaces free (no pressure; residuals against the model's pressure
     floor), in ``steps`` equal increments of λz (the paper's ramp), each by Newton from
     the last scaled by the isotropic matrix's answer r ∝ 1/√λz; an increment that fails is
-    halved, at most ``max_cutbacks`` times (a soft matrix with stiff fibres).  Returns the
-    State of :func:`tissue_model` at λz; raises RuntimeError if an increment does not
-    converge."""
+    halved, at most ``max_cutbacks`` times (a soft matrix with stiff fibres).  ``start``
+    (node positions, m, near the answer: a nearby tissue's pre-stretch) is solved at λz in
+    one step first; the increments run only if that fails.  Returns the State of
+    :func:`tissue_model` at λz; raises RuntimeError if an increment does not converge."""
+    if start is not None:
+        model = tissue_model(tm, wall, length, bulk_modulus)
+        trial = model.initial_state()
+        trial.x = np.array(start, float)
+        trial, ok = bulk_continued_solve(model, trial, Control(pressure=0.0), tol=tol, max_iter=200)
+        if ok:
+            return trial
     x = tm.mesh.vertices.copy()
     lz_prev, st = 1.0, None
     pending = [1.0 + (wall.axial_stretch - 1.0) * k / steps for k in range(steps, 0, -1)]
@@ -148,7 +157,13 @@ class PrestretchCache:
     around the sector, across the dense and across the loose layer, the HGO layers
     (compared whole), the axial stretch λz and the bulk modulus κ (Pa).  Holds at most
     ``size`` sectors and forgets the least recently used.  The arrays it returns are
-    read-only: every run of the process shares them, and a write would corrupt the next."""
+    read-only: every run of the process shares them, and a write would corrupt the next.
+
+    ``near`` (a :class:`PrestretchedTissue` of the same element counts, e.g. the run's own
+    at unperturbed parameters) starts the pre-stretch from its positions, moved by the
+    difference of the two meshes, in one step, and the answer is not cached: it differs
+    from a cold solve's within the tolerance, so a cached one would make results depend
+    on what the process ran before."""
 
     def __init__(self, size: int = 16):
         self.size = size
@@ -159,21 +174,24 @@ class PrestretchCache:
 
     def get(self, mean_radius: float, aspect: float, wrinkles: int, dense_thickness: float, outer_radius: float,
             n_sector: int, n_dense: int, n_loose: int, layers: UrethraWall, axial_stretch: float,
-            bulk_modulus: float) -> PrestretchedTissue:
+            bulk_modulus: float, near: PrestretchedTissue | None = None) -> PrestretchedTissue:
         """The sector of :func:`warpballoon.solid.tissue_sector` with ``layers`` (their radii
         and stretch replaced by these) pre-stretched to λz = ``axial_stretch``."""
         key = (mean_radius, aspect, wrinkles, dense_thickness, outer_radius, n_sector, n_dense, n_loose, layers,
                axial_stretch, bulk_modulus)
-        if key in self._entries:
+        if near is None and key in self._entries:
             self._entries.move_to_end(key)
             return self._entries[key]
         wall = dataclasses.replace(layers, inner_radius=mean_radius, dense_thickness=dense_thickness,
                                    outer_radius=outer_radius, axial_stretch=axial_stretch)
         tm = tissue_sector(mean_radius, aspect, wrinkles, dense_thickness, outer_radius, n_sector, n_dense, n_loose)
-        x = prestretch(tm, wall, 1.0, bulk_modulus).x
+        start = None if near is None else near.x + (tm.mesh.vertices - near.mesh.mesh.vertices)
+        x = prestretch(tm, wall, 1.0, bulk_modulus, start=start).x
         radii = lumen_radii(tm, x)
         for a in (radii, x):
             a.setflags(write=False)
+        if near is not None:
+            return PrestretchedTissue(tm, wall, radii, x)
         self._entries[key] = PrestretchedTissue(tm, wall, radii, x)
         if len(self._entries) > self.size:
             self._entries.popitem(last=False)

@@ -59,21 +59,23 @@ def sector_elements(p: dict) -> int:
     return max(4, int(round(p["n_theta"] * solid.sector_angle(p["wrinkles"]) / (0.5 * np.pi))))
 
 
-def prestretched(p: dict) -> vessel.PrestretchedTissue:
-    """The run's tissue sector after the axial pre-stretch, from :data:`warpballoon.vessel.PRESTRETCHED`."""
+def prestretched(p: dict, near: vessel.PrestretchedTissue | None = None) -> vessel.PrestretchedTissue:
+    """The run's tissue sector after the axial pre-stretch, from :data:`warpballoon.vessel.PRESTRETCHED`
+    (``near``: started from that sector, uncached; see :class:`warpballoon.vessel.PrestretchCache`)."""
     return vessel.PRESTRETCHED.get(p["mean_radius"], p["aspect"], p["wrinkles"], p["dense_thickness"],
                                    p["outer_radius"], sector_elements(p), p["tissue_dense_elements"],
-                                   p["tissue_loose_elements"], tissue_wall(p), p["axial_stretch"], p["bulk_modulus"])
+                                   p["tissue_loose_elements"], tissue_wall(p), p["axial_stretch"], p["bulk_modulus"],
+                                   near)
 
 
-def balloon_radius(p: dict) -> float:
+def balloon_radius(p: dict, tissue: vessel.PrestretchedTissue | None = None) -> float:
     """Reference mid-surface radius of the balloon (m): ``distance`` inside the innermost
     lumen point, which for continuum tissue is that of the pre-stretched lumen (and with
     ``contact_offset`` the outer face is ``distance`` inside, the mid-surface half the
-    thickness more)."""
+    thickness more; ``tissue``: that pre-stretched sector, default :func:`prestretched`)."""
     if p["tissue"] == "continuum":
         face = 0.5 * p["thickness"] if p["contact_offset"] else 0.0
-        return float(prestretched(p).lumen_radii.min()) - p["distance"] - face
+        return float((tissue or prestretched(p)).lumen_radii.min()) - p["distance"] - face
     return p["mean_radius"] - p["aspect"] - p["distance"]
 
 
@@ -425,7 +427,9 @@ def simulate_sensors(build, p: dict, pressures, fit=(), rel_step: float = 1e-4) 
     for name in fit:
         v = parameter_value(p, name)
         h = rel_step * abs(v)
-        (_, f_plus, plus, *_), (_, f_minus, minus, *_) = (build({**p, name: v + s * h}) for s in (1.0, -1.0))
+        # each perturbed tissue pre-stretched from this run's own: a few iterations, not the ramp
+        (_, f_plus, plus, *_), (_, f_minus, minus, *_) = (
+            build(q, prestretched(q, near=prestretched(p))) for q in ({**p, name: v + s * h} for s in (1.0, -1.0)))
         built += [f_plus, plus, f_minus, minus]
         perts.append(Perturbation(name, h, plus, minus, strain_reader(plus), strain_reader(minus)))
     sensors = balloon_sensors(p, model)
