@@ -21,9 +21,9 @@ def test_prestretch_cache_solves_each_sector_once_and_forgets_the_least_recently
     solved = []
     real = vessel.prestretch
 
-    def counting(tm, wall, *args):
+    def counting(tm, wall, *args, **kwargs):
         solved.append(wall.dense.c)
-        return real(tm, wall, *args)
+        return real(tm, wall, *args, **kwargs)
 
     monkeypatch.setattr(vessel, "prestretch", counting)
     cache = vessel.PrestretchCache(size=2)
