@@ -40,10 +40,8 @@ def main() -> None:
     t = time.perf_counter()
     data = sc.simulate_sensors(p, pressures)
     forward_s = time.perf_counter() - t
-    for n in FIT:  # the perturbed pre-stretches are solved (and cached) outside the timing too
-        v = sc.parameter_value(p, n)
-        for s in (1.0, -1.0):
-            sc.prestretched({**p, n: v * (1 + s * 1e-4)})
+    # the perturbed pre-stretches are part of the gradient's cost: each forward run solves
+    # them from its own sector (seed001.simulate_sensors), uncached
     t = time.perf_counter()
     sc.simulate_sensors(p, pressures, FIT)
     gradient_s = time.perf_counter() - t

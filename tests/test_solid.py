@@ -363,9 +363,11 @@ def test_bulk_continuation_solves_a_large_step_in_fewer_iterations_to_the_same_s
     assert ok_plain and ok and plain.iterations > BULK_FIRST_TRY
     assert continued.iterations < 0.5 * plain.iterations
     assert np.abs(continued.x - plain.x).max() < 1e-9 * W.inner_radius
-    # a step Newton solves quickly at full κ is left alone
-    easy, ok = bulk_continued_solve(model, continued, Control(pressure=500.0), tol=vessel.TISSUE_TOL)
-    assert ok and easy.iterations == 0
+    # a step Newton solves quickly at full κ is Newton's own
+    easy, ok = bulk_continued_solve(model, continued, Control(pressure=510.0), tol=vessel.TISSUE_TOL)
+    plain_easy, _ = newton_solve(model, continued, Control(pressure=510.0), tol=vessel.TISSUE_TOL)
+    assert ok and 0 < easy.iterations == plain_easy.iterations <= BULK_FIRST_TRY
+    assert np.array_equal(easy.x, plain_easy.x)
 
 
 def test_prestretch_near_a_sector_is_the_cold_one_and_is_not_cached():
@@ -381,4 +383,6 @@ def test_prestretch_near_a_sector_is_the_cold_one_and_is_not_cached():
     cold = cache.get(*args, stiffer, 1.306, 50e6)
     assert len(cache) == 2 and cold is not near
     assert np.abs(near.x - cold.x).max() < 1e-6 * W.inner_radius
-    assert np.abs(near.x - base.x).max() > 1e-3 * np.abs(near.x - cold.x).max()  # it moved from its start
+    assert np.abs(near.x - cold.x).max() < 1e-3 * np.abs(cold.x - base.x).max()  # far below c's own effect
+    with pytest.raises(ValueError, match="same element counts"):
+        cache.get(*args[:5], 20, 4, 12, stiffer, 1.306, 50e6, near=base)

@@ -185,6 +185,9 @@ class PrestretchCache:
         wall = dataclasses.replace(layers, inner_radius=mean_radius, dense_thickness=dense_thickness,
                                    outer_radius=outer_radius, axial_stretch=axial_stretch)
         tm = tissue_sector(mean_radius, aspect, wrinkles, dense_thickness, outer_radius, n_sector, n_dense, n_loose)
+        if near is not None and near.x.shape != tm.mesh.vertices.shape:
+            raise ValueError(f"a pre-stretch near another sector needs the same element counts: its "
+                             f"{len(near.x)} nodes against {tm.mesh.n_nodes}")
         start = None if near is None else near.x + (tm.mesh.vertices - near.mesh.mesh.vertices)
         x = prestretch(tm, wall, 1.0, bulk_modulus, start=start).x
         radii = lumen_radii(tm, x)

@@ -256,7 +256,8 @@ def continuation(model: Model, state: State, control: str, loads, *, solver: str
     continuation in it (:func:`~warpballoon.solvers.newton.bulk_continued_solve`: large
     steps of a nearly incompressible solid, as between the pressures of a data file; at
     the continuum catheter's own 10 Pa steps it costs 24 % more iterations, so it is not
-    the default).
+    the default; a failing solve then costs up to about 4 ``max_iter``, and the FIRE
+    fallback's polish is plain Newton).
 
     ``max_iter``: Newton iterations per solve before it counts as failed.  ``max_lag``:
     solves per step while a history settles (default :data:`MAX_LAG`, :data:`MAX_LAG_EXACT`

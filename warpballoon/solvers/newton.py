@@ -259,8 +259,10 @@ def bulk_continued_solve(model: Model, state: State, control: Control, *, tol: f
     :data:`SOFT_BULK_TOL`)), each pass from the last, which leaves the stiff pass only the
     volumetric correction (about 3 iterations).  The answer is the stiff pass's: the softer passes only move
     its start.  A soft pass that fails is skipped; a stiff pass that fails from the soft
-    start is solved again from ``state``.  The returned State's ``iterations`` counts
-    every pass; ``kwargs`` go to :func:`newton_solve`."""
+    start is solved again from ``state``, as plain Newton would have been, so a step that
+    fails costs up to about 4 times ``max_iter`` (the soft pre-stretch of a soft matrix
+    needs the soft passes' full ``max_iter``: a third did not do).  The returned State's ``iterations`` counts every pass; ``kwargs`` go
+    to :func:`newton_solve`."""
     max_iter = kwargs.pop("max_iter", 60)
     scales = BULK_CONTINUATION if scales is None else scales
     if not scales or not model.bulk_penalty():
@@ -268,17 +270,16 @@ def bulk_continued_solve(model: Model, state: State, control: Control, *, tol: f
     first, ok = newton_solve(model, state, control, tol=tol, max_iter=min(first_try, max_iter), **kwargs)
     if ok or first_try >= max_iter:
         return first, ok
-    kwargs["max_iter"] = max_iter
     start, iterations = state, first.iterations
     for s in scales:
         soft, ok = newton_solve(model, start, control.at(bulk_scale=control.bulk_scale * s),
-                                tol=max(tol, SOFT_BULK_TOL), **kwargs)
+                                tol=max(tol, SOFT_BULK_TOL), max_iter=max_iter, **kwargs)
         iterations += soft.iterations
         if ok:
             start = soft
-    new, ok = newton_solve(model, start, control, tol=tol, **kwargs)
+    new, ok = newton_solve(model, start, control, tol=tol, max_iter=max_iter, **kwargs)
     if not ok and start is not state:
         iterations += new.iterations
-        new, ok = newton_solve(model, state, control, tol=tol, **kwargs)
+        new, ok = newton_solve(model, state, control, tol=tol, max_iter=max_iter, **kwargs)
     new.iterations += iterations
     return new, ok

@@ -4,8 +4,9 @@ parameters of the scene ``catheter_wrinkled_lumen``: what they mean to the libra
 continuum tissue's direct pressurisation, the run's figures and report, the hooks of
 ``warpballoon identify`` and the sweep report with the paper's findings.  SI units: m, Pa.
 
-The functions that need the scene's model take its ``build(p)`` as their first argument
-(a study does not import a scene; the scene binds it).
+The functions that need the scene's model take its ``build(p, tissue=None)`` as their
+first argument (a study does not import a scene; the scene binds it; ``tissue`` is a
+pre-stretched sector to use instead of ``prestretched(p)``).
 """
 
 from __future__ import annotations
