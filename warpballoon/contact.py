@@ -234,20 +234,25 @@ class ContactHistory:
     gaps: np.ndarray
     gap_loads: np.ndarray
     multiplier: np.ndarray
-    _device: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # Warp copies, made lazily
+    _device: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # the kernels' args, lazily
 
-    def device_arrays(self, term: "ContactTerm") -> dict:
-        """Warp copies for ``term``'s kernels, made once per history."""
+    def node_contacts(self, term: "ContactTerm") -> NodeContacts:
+        """The kernels' :class:`NodeContacts` of ``term`` with this history, made once per
+        history (Warp copies); the caller sets its ``scale`` before each launch."""
         if not self._device:
             cap = np.zeros_like(self.normal_force) if term.no_slip else term.friction * self.normal_force
             anchored = self.anchored if term.friction > 0 else np.zeros_like(self.anchored)
             dev = term.device
-            self._device.update(k=wp.array(self.k, dtype=f64, device=dev), cap=wp.array(cap, dtype=f64, device=dev),
-                                anchored=wp.array(anchored, dtype=int, device=dev),
-                                anchor=wp.array(self.anchor, dtype=wp.vec3d, device=dev),
-                                anchor_n=wp.array(self.anchor_n, dtype=wp.vec3d, device=dev),
-                                lam=wp.array(self.multiplier, dtype=f64, device=dev))
-        return self._device
+            a = NodeContacts()
+            a.k, a.cap = wp.array(self.k, dtype=f64, device=dev), wp.array(cap, dtype=f64, device=dev)
+            a.anchored = wp.array(anchored, dtype=int, device=dev)
+            a.anchor = wp.array(self.anchor, dtype=wp.vec3d, device=dev)
+            a.anchor_n = wp.array(self.anchor_n, dtype=wp.vec3d, device=dev)
+            a.lam = wp.array(self.multiplier, dtype=f64, device=dev)
+            a.law_q, a.law_psi, a.law_step = term.law_q, term.law_psi, f64(term.law_step)
+            a.tangential, a.no_slip = f64(term.tangential_penalty), term.no_slip
+            self._device["args"] = a
+        return self._device["args"]
 
 
 class ContactTerm(ContactTermBase):
@@ -493,12 +498,8 @@ class ContactTerm(ContactTermBase):
 
     # ---- energy terms ---------------------------------------------------------------
     def _inputs(self, x, control, history: ContactHistory) -> list:
-        dev = history.device_arrays(self)
-        a = NodeContacts()
-        a.k, a.cap, a.anchored, a.anchor, a.anchor_n, a.lam = (dev[key] for key in
-                                                              ("k", "cap", "anchored", "anchor", "anchor_n", "lam"))
-        a.law_q, a.law_psi, a.law_step = self.law_q, self.law_psi, f64(self.law_step)
-        a.scale, a.tangential, a.no_slip = f64(control.penalty_scale), f64(self.tangential_penalty), self.no_slip
+        a = history.node_contacts(self)
+        a.scale = f64(control.penalty_scale)
         return [x, self.nodes, self.collider.params_at(control.load), a]
 
     def add_forces(self, x: wp.array, f: wp.array, energy: wp.array, control, history: ContactHistory,

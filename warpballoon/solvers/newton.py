@@ -257,12 +257,13 @@ def bulk_continued_solve(model: Model, state: State, control: Control, *, tol: f
     from ``state``, first with κ·s for each s of ``scales`` (default
     :data:`BULK_CONTINUATION`, through ``Control.bulk_scale``; tolerance max(``tol``,
     :data:`SOFT_BULK_TOL`)), each pass from the last, which leaves the stiff pass only the
-    volumetric correction (about 3 iterations).  The answer is the stiff pass's: the softer passes only move
-    its start.  A soft pass that fails is skipped; a stiff pass that fails from the soft
-    start is solved again from ``state``, as plain Newton would have been, so a step that
-    fails costs up to about 4 times ``max_iter`` (the soft pre-stretch of a soft matrix
-    needs the soft passes' full ``max_iter``: a third did not do).  The returned State's ``iterations`` counts every pass; ``kwargs`` go
-    to :func:`newton_solve`."""
+    volumetric correction (about 3 iterations).  The answer is the stiff pass's: the
+    softer passes only move its start.  A soft pass that fails is skipped; a stiff pass
+    that fails from the soft start is solved again from ``state``, as plain Newton would
+    have been, so a step that fails costs up to about 4 times ``max_iter`` (the soft
+    pre-stretch of a soft matrix needs the soft passes' full ``max_iter``: a third did not
+    do).  The returned State's ``iterations`` counts every pass; ``kwargs`` go to
+    :func:`newton_solve`."""
     max_iter = kwargs.pop("max_iter", 60)
     scales = BULK_CONTINUATION if scales is None else scales
     if not scales or not model.bulk_penalty():

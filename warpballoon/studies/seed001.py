@@ -424,13 +424,13 @@ def simulate_sensors(build, p: dict, pressures, fit=(), rel_step: float = 1e-4) 
         sensors = balloon_sensors(p, m)
         return lambda x: sensors.read_columns(columns, x, no_touch)[0]
 
-    perts = []
+    perts, own = [], prestretched(p)
     for name in fit:
         v = parameter_value(p, name)
         h = rel_step * abs(v)
         # each perturbed tissue pre-stretched from this run's own: a few iterations, not the ramp
         (_, f_plus, plus, *_), (_, f_minus, minus, *_) = (
-            build(q, prestretched(q, near=prestretched(p))) for q in ({**p, name: v + s * h} for s in (1.0, -1.0)))
+            build(q, prestretched(q, near=own)) for q in ({**p, name: v + s * h} for s in (1.0, -1.0)))
         built += [f_plus, plus, f_minus, minus]
         perts.append(Perturbation(name, h, plus, minus, strain_reader(plus), strain_reader(minus)))
     sensors = balloon_sensors(p, model)
@@ -446,7 +446,7 @@ def simulate_sensors(build, p: dict, pressures, fit=(), rel_step: float = 1e-4) 
             jac[i] = path_sensitivities(model, s, perts, solver)
 
     guess = start_guess(model, mat, p, pressures[loaded[0]], limit=0.5 * p["distance"],
-                        state=vessel.start(model, prestretched(p).x))
+                        state=vessel.start(model, own.x))
     solver = make_solver() if perts else None  # one for the run: its symbolic analysis serves every step
     try:
         # the data's pressures are further apart than the scene's steps: the tissue's bulk
